@@ -83,9 +83,32 @@ def _nan_to_inf(a: FloatArray) -> FloatArray:
 
 def path_length(paths: ArrayLike) -> FloatArray:
     """f1: summed Euclidean leg lengths, shape (...)."""
-    p = np.asarray(paths, dtype=float)
-    d = np.diff(p, axis=-2)
-    return np.sqrt((d * d).sum(axis=-1)).sum(axis=-1)
+    return _shape_terms(np.asarray(paths, dtype=float), None)[0]
+
+
+def _shape_terms(paths: FloatArray, params: CostParams | None) -> tuple[FloatArray, FloatArray]:
+    """f1 and (given ``params``) f4 of ``paths`` (..., n, 3) from one pass over the legs.
+
+    By components on (..., n - 1) arrays; the turn angle is ``arctan2(|a x b|, a . b)``
+    with ``|a x b|^2 = |a|^2 |b|^2 - (a . b)^2`` (Lagrange's identity) from the squared
+    leg lengths f1 needs anyway. That form loses precision only for turns within ~1e-8
+    rad of 0 or pi, where the penalty ``max(0, theta - theta_max)^2`` does not resolve
+    them either.
+    """
+    d = np.diff(paths, axis=-2)  # (..., n-1, 3)
+    dx, dy, dz = d[..., 0], d[..., 1], d[..., 2]
+    h2 = dx * dx + dy * dy
+    l2 = h2 + dz * dz
+    f1 = np.sqrt(l2).sum(axis=-1)
+    if params is None or d.shape[-2] < 2:
+        return f1, np.zeros(paths.shape[:-2])
+    dot = dx[..., :-1] * dx[..., 1:] + dy[..., :-1] * dy[..., 1:] + dz[..., :-1] * dz[..., 1:]
+    cross2 = l2[..., :-1] * l2[..., 1:] - dot * dot
+    theta = np.arctan2(np.sqrt(np.maximum(cross2, 0.0)), dot)  # in [0, pi]
+    phi = np.arctan2(dz, np.sqrt(h2))
+    turn = np.maximum(np.abs(theta) - math.radians(params.theta_max_deg), 0.0)
+    climb = np.maximum(np.abs(phi[..., 1:] - phi[..., :-1]) - math.radians(params.phi_max_deg), 0.0)
+    return f1, (params.lambda_turn * turn * turn + params.lambda_climb * climb * climb).sum(axis=-1)
 
 
 def collision_cost(scenario: Scenario, points: FloatArray, times: FloatArray | None,
@@ -120,21 +143,7 @@ def altitude_cost(scenario: Scenario, paths: FloatArray, params: CostParams) -> 
 
 def smoothness_cost(paths: FloatArray, params: CostParams) -> FloatArray:
     """f4: squared excess of turn angle and climb-angle change at interior waypoints."""
-    d = np.diff(paths, axis=-2)  # (..., n-1, 3)
-    if d.shape[-2] < 2:
-        return np.zeros(paths.shape[:-2])
-    dx, dy, dz = d[..., 0], d[..., 1], d[..., 2]
-    ax, ay, az, bx, by, bz = dx[..., :-1], dy[..., :-1], dz[..., :-1], dx[..., 1:], dy[..., 1:], dz[..., 1:]
-    # |p1 x p2| and p1 . p2 by components (np.cross and np.linalg.norm cost ~10x more here)
-    cx, cy, cz = ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx
-    cross = np.sqrt(cx * cx + cy * cy + cz * cz)
-    dot = ax * bx + ay * by + az * bz
-    theta = np.arctan2(cross, dot)  # in [0, pi]
-    phi = np.arctan2(dz, np.hypot(dx, dy))
-    dphi = np.abs(np.diff(phi, axis=-1))
-    turn = np.maximum(0.0, np.abs(theta) - math.radians(params.theta_max_deg))
-    climb = np.maximum(0.0, dphi - math.radians(params.phi_max_deg))
-    return (params.lambda_turn * turn * turn + params.lambda_climb * climb * climb).sum(axis=-1)
+    return _shape_terms(np.asarray(paths, dtype=float), params)[1]
 
 
 def _altitude_term(scenario: Scenario, paths: FloatArray, samples: FloatArray, params: CostParams,
@@ -148,13 +157,20 @@ def _altitude_term(scenario: Scenario, paths: FloatArray, samples: FloatArray, p
     return altitude_cost(scenario, paths, params)
 
 
+#: Samples per leg from which :func:`radar_cost` screens whole legs first: the screen
+#: costs about as much as distances at a dozen samples per leg (measured on map1 swarms:
+#: at 6 samples per leg direct distances are 2x faster, at 55 the screen is 6x faster).
+RADAR_SCREEN_MIN_SAMPLES = 12
+
+
 def radar_cost(scenario: Scenario, points: FloatArray, params: CostParams, scale: float,
                paths: FloatArray | None = None, leg_index: NDArray[np.intp] | None = None) -> FloatArray:
     """f5 on ``points`` (..., m, 3): +inf inside, omega/(d - r) in the buffer, 0 beyond.
 
     Most samples lie beyond every buffer. Given the ``paths`` the samples were taken on and
-    each sample's ``leg_index`` (``geometry.sample_legs``), legs whose segment stays beyond
-    every buffer are skipped by an exact point-to-segment test, and only the samples of the
+    each sample's ``leg_index`` (``geometry.sample_legs``), and at least
+    ``RADAR_SCREEN_MIN_SAMPLES`` samples per leg, legs whose segment stays beyond every
+    buffer are skipped by an exact point-to-segment test, and only the samples of the
     remaining legs get distances.
     """
     centers, radii = scenario.radar_arrays
@@ -162,30 +178,33 @@ def radar_cost(scenario: Scenario, points: FloatArray, params: CostParams, scale
     if radii.size == 0:
         return np.zeros(lead)
     m = points.shape[-2]
-    reach = radii + params.radar_buffer_m
-    flat = points.reshape(-1, 3)
-    if paths is not None and leg_index is not None:
-        near_leg = geometry.legs_near_spheres(paths, centers, reach).reshape(-1, paths.shape[-2] - 1)
-        idx = np.flatnonzero(near_leg[:, leg_index])  # samples on near legs, flat index
-    else:
-        idx = np.arange(flat.shape[0])
-    total = np.zeros(flat.shape[0] // m if m else 0)
-    if idx.size:
-        q = flat[idx]
-        # radars on the leading axis, samples on the long inner one
-        d2 = np.subtract(q[:, 0], centers[:, 0:1])
-        np.square(d2, out=d2)
-        for i in (1, 2):
-            t = np.subtract(q[:, i], centers[:, i:i + 1])
-            np.square(t, out=t)
-            d2 += t
-        near = ~(d2 > (reach * reach)[:, None])  # NaN stays near
-        if near.any():
-            k, j = np.nonzero(near)
-            gap = np.sqrt(d2[k, j]) - radii[k]
-            with np.errstate(divide="ignore", invalid="ignore"):  # NaN gap: not > 0, so inf
-                vals = np.where(gap > 0, params.omega_radar / gap, np.inf)
-            np.add.at(total, idx[j] // m, vals)
+    rows = math.prod(lead)
+    reach2 = (radii + params.radar_buffer_m) ** 2
+    comp = np.moveaxis(points, -1, 0).reshape(3, -1)  # a view for geometry.sample_legs' layout
+    sel: NDArray[np.intp] | None = None
+    if (paths is not None and leg_index is not None
+            and m - 1 >= RADAR_SCREEN_MIN_SAMPLES * (paths.shape[-2] - 1)):
+        near_leg = geometry.legs_near_spheres(paths, centers, np.sqrt(reach2)).reshape(-1, paths.shape[-2] - 1)
+        sel = np.flatnonzero(near_leg[:, leg_index])  # samples on near legs, flat index
+        if not sel.size:
+            return np.zeros(lead)
+        comp = comp[:, sel]
+    # radars on the leading axis, samples on the long inner one
+    d2 = np.subtract(comp[0], centers[:, 0:1])
+    np.square(d2, out=d2)
+    for i in (1, 2):
+        t = np.subtract(comp[i], centers[:, i:i + 1])
+        np.square(t, out=t)
+        d2 += t
+    near = ~(d2 > reach2[:, None])  # NaN stays near
+    if not near.any():
+        return np.zeros(lead)
+    k, j = np.nonzero(near)
+    gap = np.sqrt(d2[k, j]) - radii[k]
+    with np.errstate(divide="ignore", invalid="ignore"):  # NaN gap: not > 0, so inf
+        vals = np.where(gap > 0, params.omega_radar / gap, np.inf)
+    owner = (j if sel is None else sel[j]) // m
+    total: FloatArray = np.bincount(owner, weights=vals, minlength=rows).astype(np.float64, copy=False)
     return scale * total.reshape(lead)
 
 
@@ -212,11 +231,12 @@ def cost(scenario: Scenario, paths: ArrayLike, *, params: CostParams | None = No
         if scenario.moving_obstacles:
             times = geometry.leg_times(scenario, p)
     scale = n / pts.shape[-2]
+    f1, f4 = _shape_terms(p, params)
     terms = [_nan_to_inf(f) for f in (
-        path_length(p),
+        f1,
         collision_cost(scenario, pts, times, params, scale),
         _altitude_term(scenario, p, pts, params, scale, dense),
-        smoothness_cost(p, params),
+        f4,
         radar_cost(scenario, pts, params, scale, p if leg_index is not None else None, leg_index),
     )]
     total = np.zeros(p.shape[:-2])

@@ -48,6 +48,7 @@ penetration that could hide in them is below ``tol`` (1 mm by default).
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -188,21 +189,45 @@ def samples_per_leg(scenario: Scenario, spacing: float | None = None) -> int:
     return max(1, min(MAX_SAMPLES_PER_LEG, math.ceil(diag / spacing)))
 
 
+@functools.lru_cache(maxsize=64)
+def _interp_matrix(n: int, k: int) -> FloatArray:
+    """``W.T`` (n, m) of the sampling: sample ``i k + j`` is ``(1 - j/k) p_i + (j/k) p_{i+1}``."""
+    m = (n - 1) * k + 1
+    w = np.zeros((n, m))
+    t = np.arange(k) / k
+    cols = np.arange(m - 1)
+    w[cols // k, cols] = np.tile(1.0 - t, n - 1)
+    w[cols // k + 1, cols] = np.tile(t, n - 1)
+    w[n - 1, m - 1] = 1.0
+    w.setflags(write=False)
+    return w
+
+
 def _sample(values: FloatArray, k: int) -> FloatArray:
     """Linear samples of every leg of ``values`` (..., n, d): (..., (n-1)k + 1, d).
 
-    Each leg is ``[[1 - t, t]] @ [a, b]`` for the k fractions t: a batch of tiny matrix
-    products, several times faster than broadcasting over the short last axis, and
-    linear in n. Waypoints are reproduced exactly (weights 1 and 0).
+    Sample ``j`` of leg ``a -> b`` is ``(1 - j/k) a + (j/k) b``: one matrix product of
+    every coordinate row with the (n, m) interpolation matrix (a BLAS call, 4x faster
+    than broadcasting over the short per-leg axes); waypoints are reproduced exactly
+    (weights 1 and 0). The result is a view of a coordinate-major array (d, ..., m):
+    each coordinate's samples are contiguous, which is what the clearance and radar
+    passes read (strided columns cost them ~2x). A non-finite coordinate would spread
+    through the product (0 * inf), so such input takes the leg-by-leg form, where it
+    spoils only its own two legs.
     """
     lead, (n, dim) = values.shape[:-2], values.shape[-2:]
-    t = np.arange(k) / k
-    interp = np.stack([1.0 - t, t], axis=-1)  # (k, 2)
-    pairs = np.stack([values[..., :-1, :], values[..., 1:, :]], axis=-2)  # (..., n-1, 2, d)
-    out = np.empty(lead + ((n - 1) * k + 1, dim))
-    out[..., :-1, :] = (interp @ pairs).reshape(lead + (-1, dim))
-    out[..., -1, :] = values[..., -1, :]
-    return out
+    m = (n - 1) * k + 1
+    comp = np.ascontiguousarray(np.moveaxis(values, -1, 0))  # (d, ..., n)
+    if np.isfinite(comp).all():
+        out = (comp.reshape(-1, n) @ _interp_matrix(n, k)).reshape((dim,) + lead + (m,))
+    else:
+        out = np.empty((dim,) + lead + (m,))
+        body = out[..., :-1].reshape((dim,) + lead + (n - 1, k))  # a view: splits one axis
+        t = np.arange(k) / k
+        with np.errstate(invalid="ignore"):
+            np.add(comp[..., :-1, None] * (1.0 - t), comp[..., 1:, None] * t, out=body)
+        out[..., -1] = comp[..., -1]
+    return np.moveaxis(out, 0, -1)
 
 
 def sample_legs(scenario: Scenario, paths: ArrayLike,
@@ -537,19 +562,27 @@ def first_collision(scenario: Scenario, path: ArrayLike) -> tuple[int, FloatArra
 def legs_near_spheres(paths: ArrayLike, centers: ArrayLike, reach: ArrayLike) -> BoolArray:
     """Whether each leg of ``paths`` (..., n, 3) comes within ``reach`` (k,) of any of the
     sphere ``centers`` (k, 3) (distance <= reach): bool (..., n - 1), from the exact
-    point-to-segment distance (NaN legs count as near). Radar screening and checks."""
+    point-to-segment distance (NaN legs count as near). Radar screening and checks.
+
+    By components on (..., n - 1, k) arrays: reductions over a length-3 axis cost
+    several times more than the arithmetic here.
+    """
     paths = _points(paths)
     centers = np.asarray(centers, dtype=float).reshape(-1, 3)
     reach = np.asarray(reach, dtype=float)
-    a = paths[..., :-1, None, :]  # (..., n-1, 1, 3)
-    ab = paths[..., 1:, None, :] - a
-    ac = centers - a  # (..., n-1, k, 3)
+    a = paths[..., :-1, :]
+    ab = paths[..., 1:, :] - a
+    abx, aby, abz = (ab[..., i, None] for i in range(3))  # (..., n-1, 1)
+    acx, acy, acz = (centers[:, i] - a[..., i, None] for i in range(3))  # (..., n-1, k)
     with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
-        den = (ab * ab).sum(axis=-1)
-        t = np.clip(np.where(den > 0, (ac * ab).sum(axis=-1) / np.where(den > 0, den, 1.0), 0.0),
-                    0.0, 1.0)
-        off = ac - t[..., None] * ab
-        far = (off * off).sum(axis=-1) > reach * reach
+        den = abx * abx + aby * aby + abz * abz
+        t = acx * abx + acy * aby + acz * abz
+        t /= np.where(den > 0, den, np.inf)  # a zero-length leg: t = 0, the point itself
+        np.clip(t, 0.0, 1.0, out=t)
+        d2 = np.square(acx - t * abx)
+        d2 += np.square(acy - t * aby)
+        d2 += np.square(acz - t * abz)
+        far = d2 > reach * reach
     return ~far.all(axis=-1)
 
 

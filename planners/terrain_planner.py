@@ -46,6 +46,7 @@ path, the segment check's.
 
 from __future__ import annotations
 
+import functools
 import math
 import time
 from collections.abc import Callable
@@ -215,8 +216,9 @@ def decision_bounds(scenario: Scenario, n_waypoints: int, encoding: Encoding) ->
     return np.tile(np.array(per, dtype=float), (n_genes(n_waypoints, encoding), 1))
 
 
-def _closed_walk(scenario: Scenario, v: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """The ``spherical-closed`` walk: (x, y, height above ground) of the n waypoints.
+def _closed_walk(scenario: Scenario, v: FloatArray) -> FloatArray:
+    """The ``spherical-closed`` walk: (x, y, height above ground) of the n waypoints,
+    ``(pop, n, 3)``.
 
     ``v`` (pop, n + 1, 3) holds (r, psi, phi) of every leg, the last one into the goal.
     The raw walk ``q_i = start + sum_{j<=i} leg_j`` misses the goal by ``e = goal -
@@ -227,22 +229,35 @@ def _closed_walk(scenario: Scenario, v: FloatArray) -> tuple[FloatArray, FloatAr
     which is then reflected at a floor (``h_i = S_i - min(0, min_{j<=i} (S_j - floor))``):
     a leg that would dive into the ground levels off and the rest keeps its shape.
     """
-    r, psi, phi = v[..., 0], v[..., 1], v[..., 2]
-    s, g = scenario.start_array, scenario.goal_array
-    horiz = r * np.cos(psi)
-    qx = s[0] + np.cumsum(horiz * np.cos(phi), axis=1)
-    qy = s[1] + np.cumsum(horiz * np.sin(phi), axis=1)
     start_agl, goal_agl = _endpoint_agl(scenario)
-    qh = start_agl + np.cumsum(r * np.sin(psi), axis=1)
-    m = v.shape[1]
-    frac = np.arange(1, m) / m  # waypoints 1..n of n + 1 legs
-    wx = qx[:, :-1] + frac * (g[0] - qx[:, -1:])
-    wy = qy[:, :-1] + frac * (g[1] - qy[:, -1:])
-    h = qh[:, :-1] + frac * (goal_agl - qh[:, -1:])
+    s, g = scenario.start_array, scenario.goal_array
+    # all three coordinates at once, (pop, n + 1, 3): a handful of calls on small arrays
+    # (the per-particle evaluation mode calls this once per particle)
+    ang = np.ascontiguousarray(v[..., 1:3])
+    c, sn = np.cos(ang), np.sin(ang)  # (psi, phi)
+    step = np.empty(v.shape)
+    np.multiply(c[..., 1], c[..., 0], out=step[..., 0])
+    np.multiply(sn[..., 1], c[..., 0], out=step[..., 1])
+    step[..., 2] = sn[..., 0]
+    step *= v[..., 0:1]
+    # prefix sums and the closure in one product: w_i = sum_j C_ij step_j + offset_i
+    w = np.matmul(_closure_matrix(v.shape[1]), step)
+    frac = (np.arange(1, v.shape[1]) / v.shape[1])[:, None]
+    w += np.array([s[0], s[1], start_agl]) + frac * np.array([g[0] - s[0], g[1] - s[1], goal_agl - start_agl])
     zlo, zhi = _z_limits(scenario)
-    floor = AGL_FLOOR_FRACTION * (zhi - zlo)
-    h = h - np.minimum(0.0, np.minimum.accumulate(h - floor, axis=1))
-    return wx, wy, h
+    h = w[..., 2]
+    h -= np.minimum(np.minimum.accumulate(h - AGL_FLOOR_FRACTION * (zhi - zlo), axis=1), 0.0)
+    return w
+
+
+@functools.lru_cache(maxsize=32)
+def _closure_matrix(m: int) -> FloatArray:
+    """``C`` (m - 1, m) of :func:`_closed_walk`: ``C_ij = [j <= i] - (i + 1) / m`` (the
+    prefix sum of the legs minus the waypoint's share of the walk's total)."""
+    i = np.arange(m - 1)[:, None]
+    c = (np.arange(m)[None, :] <= i).astype(float) - (i + 1) / m
+    c.setflags(write=False)
+    return c
 
 
 def decode(scenario: Scenario, x: FloatArray, encoding: Encoding) -> FloatArray:
@@ -275,11 +290,15 @@ def decode(scenario: Scenario, x: FloatArray, encoding: Encoding) -> FloatArray:
         ground = scenario.terrain_height(wx, wy)
         z = ground + _endpoint_agl(scenario)[0] + np.cumsum(r * np.sin(psi), axis=1)
     elif encoding == "spherical-closed":
-        wx, wy, h = _closed_walk(scenario, v)
-        wx = np.minimum(np.maximum(wx, x0), x1)
-        wy = np.minimum(np.maximum(wy, y0), y1)
-        ground = scenario.terrain_height(wx, wy)
-        z = ground + h
+        w = _closed_walk(scenario, v)  # (pop, n, 3): x, y, height above ground
+        paths = np.empty((pop, w.shape[1] + 2, 3))
+        inner = paths[:, 1:-1]
+        np.minimum(np.maximum(w[..., :2], (x0, y0)), (x1, y1), out=inner[..., :2])
+        ground = scenario.terrain_height(inner[..., 0], inner[..., 1])
+        inner[..., 2] = _clip_z(scenario, np.add(ground, w[..., 2], out=w[..., 2]), ground)
+        paths[:, 0] = scenario.start_array
+        paths[:, -1] = scenario.goal_array
+        return paths[0] if single else paths
     else:
         raise ValueError(f"unknown encoding {encoding!r}")
     paths = np.empty((pop, wx.shape[1] + 2, 3))

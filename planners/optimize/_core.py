@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, TypeVar
 
 import numpy as np
 from numpy.typing import NDArray
@@ -113,6 +113,25 @@ class Method:
     step: Callable[..., Any]
     evals_per_iter: Callable[[int, Any, int, int], float]
     """Expected evaluations of iteration ``t`` of ``T`` for ``pop`` and params (documentation, bench)."""
+
+
+T = TypeVar("T")
+
+
+def evolve(state: T, **changes: Any) -> T:
+    """``dataclasses.replace`` for the optimizers' state records: a shallow copy with some
+    fields changed. The states are plain frozen dataclasses (no ``__post_init__``), so the
+    copy needs none of ``replace``'s re-validation; a swarm step builds five or six of
+    them, and at ~1 us instead of ~9 us each this is 5% of a map1 plan. Unknown field
+    names raise ``TypeError`` as ``replace`` does."""
+    fields = state.__dict__
+    unknown = changes.keys() - fields.keys()
+    if unknown:
+        raise TypeError(f"{type(state).__name__} has no field {', '.join(sorted(unknown))}")
+    new = object.__new__(type(state))
+    new.__dict__.update(fields)
+    new.__dict__.update(changes)
+    return new
 
 
 def box(x: Arr, lo: Arr, hi: Arr) -> Arr:

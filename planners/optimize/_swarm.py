@@ -2,12 +2,12 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from typing import Literal, TypeVar
 
 import numpy as np
 
-from planners.optimize._core import Arr, Objective, box, uniform
+from planners.optimize._core import Arr, Objective, box, evolve, uniform
 
 Boundary = Literal["clip", "absorb"]
 S = TypeVar("S", bound="Swarm")
@@ -66,13 +66,13 @@ def move(s: S, v: Arr, obj: Objective, lb: Arr, ub: Arr, boundary: Boundary) -> 
         v = np.where((x < lb) | (x > ub), 0.0, v)
     x = box(x, lb, ub)
     f = obj(x)
-    return improve(replace(s, x=x, v=v, f=f))
+    return improve(evolve(s, x=x, v=v, f=f))
 
 
 def improve(s: S) -> S:
     """Personal bests take strictly better current positions (inf never wins)."""
     better = s.f < s.pbest_f
-    return replace(s, pbest=np.where(better[:, None], s.x, s.pbest),
+    return evolve(s, pbest=np.where(better[:, None], s.x, s.pbest),
                    pbest_f=np.where(better, s.f, s.pbest_f))
 
 

@@ -19,13 +19,13 @@ iterations of AHAPSO cost about 2.25x the evaluations of 1000 PSO iterations.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
 from numpy.typing import NDArray
 
-from planners.optimize._core import Arr, Method, Objective, box
+from planners.optimize._core import Arr, Method, Objective, box, evolve
 from planners.optimize._swarm import Boundary, Swarm, check_pso, init_swarm, move, velocity
 
 
@@ -146,13 +146,13 @@ def bee_step(s: AHAPSOState, obj: Objective, lb: Arr, ub: Arr, rng: np.random.Ge
     new = np.where(take[:, None], cand, src)
     new_f = np.where(take, cand_f, src_f)
     if p.bee_target == "position":
-        s = replace(s, x=new, f=new_f)
+        s = evolve(s, x=new, f=new_f)
         better = s.f < s.pbest_f
-        s = replace(s, pbest=np.where(better[:, None], s.x, s.pbest),
+        s = evolve(s, pbest=np.where(better[:, None], s.x, s.pbest),
                     pbest_f=np.where(better, s.f, s.pbest_f))
     else:
-        s = replace(s, pbest=new, pbest_f=new_f)
-    return replace(s, bee_accepted=s.bee_accepted + int(np.count_nonzero(take & (cand_f < src_f))))
+        s = evolve(s, pbest=new, pbest_f=new_f)
+    return evolve(s, bee_accepted=s.bee_accepted + int(np.count_nonzero(take & (cand_f < src_f))))
 
 
 def chaos_step(s: AHAPSOState, obj: Objective, lb: Arr, ub: Arr, rng: np.random.Generator,
@@ -170,9 +170,9 @@ def chaos_step(s: AHAPSOState, obj: Objective, lb: Arr, ub: Arr, rng: np.random.
     f = np.where(take, cand_f, s.f)
     better = f < s.pbest_f
     chaos_better = better & take
-    s = replace(s, x=x, f=f, pbest=np.where(better[:, None], x, s.pbest),
+    s = evolve(s, x=x, f=f, pbest=np.where(better[:, None], x, s.pbest),
                 pbest_f=np.where(better, f, s.pbest_f))
-    return replace(s, chaos_candidates=s.chaos_candidates + cand.shape[0],
+    return evolve(s, chaos_candidates=s.chaos_candidates + cand.shape[0],
                    chaos_improved_pbest=s.chaos_improved_pbest + int(np.count_nonzero(chaos_better)),
                    chaos_improved_gbest=s.chaos_improved_gbest + int(np.min(cand_f) < gbest_before))
 

@@ -19,11 +19,11 @@ the worst 4/5 of the swarm in the shrunken box is not reproduced.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import numpy as np
 
-from planners.optimize._core import Arr, Method, Objective, box
+from planners.optimize._core import Arr, Method, Objective, box, evolve
 from planners.optimize._swarm import Boundary, Swarm, check_pso, init_swarm, move, velocity
 
 
@@ -83,7 +83,7 @@ def chaotic_local_search(s: Swarm, obj: Objective, lb: Arr, ub: Arr, p: CLSPSOPa
         return s
     pbest, pbest_f = s.pbest.copy(), s.pbest_f.copy()
     pbest[g], pbest_f[g] = cand[i], cand_f[i]
-    return replace(s, pbest=pbest, pbest_f=pbest_f)
+    return evolve(s, pbest=pbest, pbest_f=pbest_f)
 
 
 METHOD = Method("clspso", CLSPSOParams, init, step, lambda n, p, t, T: float(n + p.cls_steps))

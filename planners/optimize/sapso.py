@@ -12,11 +12,11 @@ the global best with one random dimension perturbed by ``N(0, sigma (ub - lb))``
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import numpy as np
 
-from planners.optimize._core import Arr, Method, Objective, box
+from planners.optimize._core import Arr, Method, Objective, box, evolve
 from planners.optimize._swarm import Boundary, Swarm, check_pso, init_swarm, move, velocity
 
 
@@ -69,7 +69,7 @@ def step(s: SAPSOState, obj: Objective, t: int, T: int, rng: np.random.Generator
     w = (p.w_max - p.w_min) * s.success + p.w_min          # w(t) = (w_max - w_min) P_s + w_min
     before = s.pbest_f
     s = move(s, velocity(s, w, p.c1, p.c2, rng), obj, lb, ub, p.boundary)
-    s = replace(s, success=float(np.mean(s.pbest_f < before)))
+    s = evolve(s, success=float(np.mean(s.pbest_f < before)))
     return mutate_worst(s, obj, lb, ub, rng, p) if p.mutate_worst else s
 
 
@@ -85,7 +85,7 @@ def mutate_worst(s: SAPSOState, obj: Objective, lb: Arr, ub: Arr, rng: np.random
         return s
     x, fx, pb, pbf = s.x.copy(), s.f.copy(), s.pbest.copy(), s.pbest_f.copy()
     x[worst], fx[worst], pb[worst], pbf[worst] = cand, f, cand, f
-    return replace(s, x=x, f=fx, pbest=pb, pbest_f=pbf)
+    return evolve(s, x=x, f=fx, pbest=pb, pbest_f=pbf)
 
 
 METHOD = Method("sapso", SAPSOParams, init, step, lambda n, p, t, T: float(n + int(p.mutate_worst)))
