@@ -2,9 +2,12 @@
 
 Figures (ratios against baselines measured in this run):
 
-* plan time vs (a) the bare-numpy floor: the same number of swarm cost evaluations
-  (``planners.cost.cost`` on fixed ``(50, n + 2, 3)`` paths, the same sampling), with no
-  optimizer, no decoding, no final checks. Target: within 2x.
+* plan time vs (a) the bare-numpy floor: the same swarm cost evaluations
+  (``planners.cost.cost`` on the very ``(k, n + 2, 3)`` path batches the planner evaluated,
+  recorded in an untimed run with the same seed and replayed, the same sampling), with no
+  optimizer, no decoding, no final checks. Target: within 2x. (Until 2026-12 the floor
+  used uniform random paths; those are ~10% cheaper to cost than an optimizer's paths,
+  which stay near radars and crests.)
 * (b) the same planner evaluating one particle at a time (``vectorized=False``, the way
   per-agent libraries such as mealpy call the objective) vs the swarm-vectorized one.
   Target: at least 20x.
@@ -21,11 +24,18 @@ import time
 
 import numpy as np
 
-from bench import Row, best_time
+from bench import Row
 from missions.scenarios import load_scenario
 from planners import plan
 from planners.cost import cost
-from planners.terrain_planner import TerrainPlannerParams, decision_bounds, decode, leg_spacing
+from planners.optimize import minimize
+from planners.terrain_planner import (
+    TerrainPlannerParams,
+    decision_bounds,
+    decode,
+    leg_spacing,
+    swarm_objective,
+)
 
 NAME = "terrain"
 
@@ -36,25 +46,44 @@ def _timed_plan(sc, params, seed: int = 0):
     return time.perf_counter() - t0, r
 
 
-def _figures(sc, params: TerrainPlannerParams, label: str, *, repeat: int) -> list[Row]:
+def _recorded_batches(sc, params: TerrainPlannerParams, seed: int = 0) -> list[np.ndarray]:
+    """The decoded path batches of every objective call of one plan (same seed, untimed)."""
+    batches: list[np.ndarray] = []
     b = decision_bounds(sc, params.n_waypoints, params.encoding)
-    X = np.random.default_rng(1).uniform(b[:, 0], b[:, 1], (params.pop_size, b.shape[0]))
-    P = decode(sc, X, params.encoding)
+    f = swarm_objective(sc, params.encoding, params.samples_per_leg)
+
+    def recording(X):
+        batches.append(decode(sc, np.atleast_2d(X), params.encoding))
+        return f(X)
+
+    minimize(recording, b, method="ahapso", pop_size=params.pop_size, max_iter=params.max_iter,
+             rng=np.random.default_rng(seed), params=params.method_params)
+    return batches
+
+
+def _floor(sc, batches: list[np.ndarray], spacing: float | None) -> float:
+    t0 = time.perf_counter()
+    for P in batches:
+        cost(sc, P, spacing=spacing)
+    return time.perf_counter() - t0
+
+
+def _figures(sc, params: TerrainPlannerParams, label: str, *, repeat: int) -> list[Row]:
     spacing = leg_spacing(sc, params.samples_per_leg)
+    batches = _recorded_batches(sc, params)
     # plan and floor alternate, best of each: the machine is shared and its load drifts
     t_plan, t_floor, r = np.inf, np.inf, None
     for _ in range(repeat):
         t, r = _timed_plan(sc, params)
         t_plan = min(t_plan, t)
-        calls = r.nfev // params.pop_size  # AHAPSO evaluates whole swarms (50 per call)
-        t_floor = min(t_floor, calls * best_time(lambda: cost(sc, P, spacing=spacing), repeat=1, number=calls))
-        t_floor_calls = calls
-    assert r is not None
+        t_floor = min(t_floor, _floor(sc, batches, spacing))
+    t_floor_calls = len(batches)
+    assert r is not None and r.nfev == sum(len(P) for P in batches), "recording diverged from the plan"
     t_pp, r_pp = _timed_plan(sc, dataclasses.replace(params, vectorized=False))
     same = bool(np.array_equal(r.path, r_pp.path))
     return [
         Row(bench=NAME, name=f"ahapso map1 50x300 plan [{label}]", value=t_plan, unit="s",
-            baseline=t_floor, baseline_name=f"numpy floor: {t_floor_calls} swarm cost calls",
+            baseline=t_floor, baseline_name=f"numpy floor: the plan's {t_floor_calls} swarm cost calls",
             target="(a) ratio <= 2", note=f"{r.status}, cost {r.cost['total']:.1f}"),
         Row(bench=NAME, name=f"per-particle / swarm [{label}]", value=t_pp, unit="s",
             baseline=t_plan, baseline_name="swarm-vectorized plan",

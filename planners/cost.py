@@ -196,10 +196,12 @@ def radar_cost(scenario: Scenario, points: FloatArray, params: CostParams, scale
         t = np.subtract(comp[i], centers[:, i:i + 1])
         np.square(t, out=t)
         d2 += t
-    near = ~(d2 > reach2[:, None])  # NaN stays near
-    if not near.any():
+    far = d2 > reach2[:, None]  # NaN stays near
+    cols = np.flatnonzero(~far.all(axis=0))  # samples near some radar (np.nonzero on the
+    if not cols.size:                        # whole (radars, samples) mask costs 7x more)
         return np.zeros(lead)
-    k, j = np.nonzero(near)
+    k, jj = np.nonzero(~far[:, cols])
+    j = cols[jj]
     gap = np.sqrt(d2[k, j]) - radii[k]
     with np.errstate(divide="ignore", invalid="ignore"):  # NaN gap: not > 0, so inf
         vals = np.where(gap > 0, params.omega_radar / gap, np.inf)

@@ -226,7 +226,7 @@ def _sample(values: FloatArray, k: int) -> FloatArray:
         t = np.arange(k) / k
         with np.errstate(invalid="ignore"):
             np.add(comp[..., :-1, None] * (1.0 - t), comp[..., 1:, None] * t, out=body)
-        out[..., -1] = comp[..., -1]
+        out[..., ::k] = comp  # waypoints exactly (0 * nan would spoil the one before a nan)
     return np.moveaxis(out, 0, -1)
 
 

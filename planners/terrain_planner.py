@@ -229,8 +229,7 @@ def _closed_walk(scenario: Scenario, v: FloatArray) -> FloatArray:
     which is then reflected at a floor (``h_i = S_i - min(0, min_{j<=i} (S_j - floor))``):
     a leg that would dive into the ground levels off and the rest keeps its shape.
     """
-    start_agl, goal_agl = _endpoint_agl(scenario)
-    s, g = scenario.start_array, scenario.goal_array
+    closure, offset, floor = _walk_constants(scenario, v.shape[1])
     # all three coordinates at once, (pop, n + 1, 3): a handful of calls on small arrays
     # (the per-particle evaluation mode calls this once per particle)
     ang = np.ascontiguousarray(v[..., 1:3])
@@ -241,13 +240,27 @@ def _closed_walk(scenario: Scenario, v: FloatArray) -> FloatArray:
     step[..., 2] = sn[..., 0]
     step *= v[..., 0:1]
     # prefix sums and the closure in one product: w_i = sum_j C_ij step_j + offset_i
-    w = np.matmul(_closure_matrix(v.shape[1]), step)
-    frac = (np.arange(1, v.shape[1]) / v.shape[1])[:, None]
-    w += np.array([s[0], s[1], start_agl]) + frac * np.array([g[0] - s[0], g[1] - s[1], goal_agl - start_agl])
-    zlo, zhi = _z_limits(scenario)
+    w = np.matmul(closure, step)
+    w += offset
     h = w[..., 2]
-    h -= np.minimum(np.minimum.accumulate(h - AGL_FLOOR_FRACTION * (zhi - zlo), axis=1), 0.0)
+    h -= np.minimum(np.minimum.accumulate(h - floor, axis=1), 0.0)
     return w
+
+
+def _walk_constants(scenario: Scenario, m: int) -> tuple[FloatArray, FloatArray, float]:
+    """Closure matrix, offsets ``(m - 1, 3)`` (start plus each waypoint's share of the
+    start-to-goal vector, heights above ground) and AGL floor of :func:`_closed_walk`
+    for ``m`` legs; cached on the scenario (as :func:`_endpoint_agl` is)."""
+    cache = scenario.__dict__.setdefault("_walk_constants", {})
+    if m not in cache:
+        start_agl, goal_agl = _endpoint_agl(scenario)
+        s, g = scenario.start_array, scenario.goal_array
+        frac = (np.arange(1, m) / m)[:, None]
+        offset = np.array([s[0], s[1], start_agl]) + frac * np.array([g[0] - s[0], g[1] - s[1], goal_agl - start_agl])
+        offset.setflags(write=False)
+        zlo, zhi = _z_limits(scenario)
+        cache[m] = (_closure_matrix(m), offset, AGL_FLOOR_FRACTION * (zhi - zlo))
+    return cache[m]  # type: ignore[no-any-return]
 
 
 @functools.lru_cache(maxsize=32)
