@@ -43,9 +43,15 @@ def fail(message: str, code: int = 2) -> NoReturn:
     raise typer.Exit(code)
 
 
+def is_stdout(path: Path | None) -> bool:
+    """``--json -``: the results go to stdout (and the human-readable table to stderr)."""
+    return path is not None and str(path) == "-"
+
+
 def check_bench_outputs(plot: Path | None, json: Path | None) -> None:
     """Before an experiment runs: ``--plot DIR`` is created (not a file), ``--json OUT``
-    names a file in an existing directory. Bad paths are bad input, not a late failure."""
+    names a file in an existing directory (or is ``-``, stdout). Bad paths are bad input,
+    not a late failure."""
     if plot is not None:
         if plot.exists() and not plot.is_dir():
             raise UserError(f"--plot {plot}: exists and is not a directory")
@@ -53,7 +59,7 @@ def check_bench_outputs(plot: Path | None, json: Path | None) -> None:
             plot.mkdir(parents=True, exist_ok=True)
         except OSError as e:
             raise UserError(f"--plot {plot}: {e.strerror or e}") from None
-    if json is not None:
+    if json is not None and not is_stdout(json):
         if not json.parent.is_dir():
             raise UserError(f"--json {json}: directory {json.parent} does not exist")
         if json.is_dir():

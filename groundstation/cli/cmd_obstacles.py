@@ -26,7 +26,7 @@ from typing import Annotated, Any
 import numpy as np
 import typer
 
-from groundstation.cli.app import UserError, bench_app, check_bench_outputs, to_json
+from groundstation.cli.app import UserError, bench_app, check_bench_outputs, is_stdout, to_json
 from groundstation.cli.cmd_scenario import load_or_fail
 from groundstation.fileio import atomic_write_bytes, atomic_write_text
 from groundstation.rerun_log.cli import RerunOpt, RerunSpawnOpt, check_path, recording
@@ -220,7 +220,7 @@ def bench_obstacles_cmd(
     executor: Annotated[str | None, typer.Option("--executor", help="serial | local | dask (default: local when more than one core)")] = None,
     workers: Annotated[int | None, typer.Option("--workers", min=1)] = None,
     scheduler: Annotated[str | None, typer.Option("--scheduler", help="tcp://host:port for --executor dask")] = None,
-    json: Annotated[Path | None, typer.Option("--json", help="write tables and runs as JSON to this file")] = None,
+    json: Annotated[Path | None, typer.Option("--json", help="write tables and runs as JSON to this file (- for stdout)")] = None,
     plot: Annotated[Path | None, typer.Option("--plot", help="directory for 3D and top-view PNGs")] = None,
     progress: Annotated[bool, typer.Option("--progress/--no-progress", help="progress bar on stderr")] = True,
     rerun: RerunOpt = None,
@@ -269,9 +269,10 @@ def bench_obstacles_cmd(
     for s in snames:
         for p, score in ahp_scores(table[s]).items():
             table[s][p]["ahp"] = score
+    to_err = is_stdout(json)  # --json -: the JSON owns stdout
     typer.echo(f"bench obstacles: {runs} runs x {len(pnames)} planners x {len(snames)} scenarios, "
-               f"seed {seed}, OMPL time limit {time_limit or 1.0:g} s, {wall:.1f} s wall ({backend})")
-    typer.echo(format_tables(table, pnames))
+               f"seed {seed}, OMPL time limit {time_limit or 1.0:g} s, {wall:.1f} s wall ({backend})", err=to_err)
+    typer.echo(format_tables(table, pnames), err=to_err)
     if errors:
         typer.echo(f"{len(errors)} runs raised errors, e.g. {errors[0].key}: {errors[0].error}", err=True)
     if plot is not None:
@@ -285,6 +286,9 @@ def bench_obstacles_cmd(
                             "time_limit_s": time_limit, "executor": backend},
                "table": table, "wall_s": wall,
                "runs": {f"{s}/{p}": by[s, p] for s in snames for p in pnames}}
-        _write(json, to_json(doc) + "\n")
+        if to_err:
+            typer.echo(to_json(doc))
+        else:
+            _write(json, to_json(doc) + "\n")
     if errors:
         raise typer.Exit(1)

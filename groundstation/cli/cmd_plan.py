@@ -26,6 +26,7 @@ from groundstation.cli.app import (
     bench_app,
     check_bench_outputs,
     emit_json,
+    is_stdout,
     make_rng,
     to_json,
     write_png,
@@ -288,7 +289,7 @@ def bench_terrain_cmd(
     executor: Annotated[str | None, typer.Option("--executor", help="serial | local | dask (default: local when more than one core)")] = None,
     workers: Annotated[int | None, typer.Option("--workers", min=1, help="local worker processes")] = None,
     scheduler: Annotated[str | None, typer.Option("--scheduler", help="tcp://HOST:PORT for --executor dask")] = None,
-    json: Annotated[Path | None, typer.Option("--json", help="write the results as JSON to this file")] = None,
+    json: Annotated[Path | None, typer.Option("--json", help="write the results as JSON to this file (- for stdout)")] = None,
     plot: Annotated[Path | None, typer.Option("--plot", help="directory for convergence and path PNGs")] = None,
     rerun: RerunOpt = None,
     rerun_spawn: RerunSpawnOpt = False,
@@ -334,9 +335,10 @@ def bench_terrain_cmd(
              for s in snames}
     curves = {s: {p: median_curve([r["history"] for r in by[s, p]]) for p in pnames} for s in snames}
     spend = f"{iters} iterations" if budget is None else f"{budget} evaluations per run"
+    to_err = is_stdout(json)  # --json -: the JSON owns stdout
     typer.echo(f"bench terrain: {runs} runs x {len(pnames)} planners x {len(snames)} maps, pop {pop}, "
-               f"{spend}, seed {seed}, {wall:.1f} s wall ({executor})")
-    typer.echo(format_table(table, pnames))
+               f"{spend}, seed {seed}, {wall:.1f} s wall ({executor})", err=to_err)
+    typer.echo(format_table(table, pnames), err=to_err)
     for err in errors:
         typer.echo(f"warning: run {err}", err=True)
     with recording(rerun, rerun_spawn, name=f"bench terrain {','.join(snames)}") as rec:
@@ -367,7 +369,10 @@ def bench_terrain_cmd(
                "runs": {f"{s}/{p}": [{k: v for k, v in r.items() if k != "history"} for r in by[s, p]]
                         for s in snames for p in pnames},
                "errors": errors, "wall_s": wall}
-        try:
-            atomic_write_text(json, to_json(doc) + "\n")
-        except OSError as e:
-            raise UserError(f"--json {json}: {e.strerror or e}") from None
+        if to_err:
+            emit_json(doc)
+        else:
+            try:
+                atomic_write_text(json, to_json(doc) + "\n")
+            except OSError as e:
+                raise UserError(f"--json {json}: {e.strerror or e}") from None

@@ -106,3 +106,13 @@ def test_aggregate_and_ahp_rank_failures_last():
         cells[name]["ahp"] = s
     text = format_tables({"env1": cells}, ["a", "b"])
     assert "0/2" in text and "2/2" in text
+
+
+def test_bench_obstacles_json_to_stdout():
+    """``--json -``: the JSON document alone on stdout, the tables on stderr."""
+    r = runner.invoke(app, ["bench", "obstacles", "--scenarios", "env1", "--planners", "fpapf", "--runs", "1",
+                            "--no-progress", "--executor", "serial", "--json", "-"])
+    assert r.exit_code == 0, r.output
+    doc = json.loads(r.stdout)
+    assert doc["table"]["env1"]["fpapf"]["runs"] == 1
+    assert "bench obstacles:" in r.stderr and "bench obstacles:" not in r.stdout

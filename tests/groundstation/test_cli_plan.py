@@ -170,3 +170,15 @@ def test_bench_terrain_equal_budget(tmp_path):
         assert all(0 < r["nfev"] <= 400 for r in d["runs"][f"map2/{p}"])
     assert len(d["convergence"]["map2"]["ahapso"]) < len(d["convergence"]["map2"]["pso"])
     assert invoke(["bench", "terrain", "--planners", "fpapf", "--budget", "100", "--runs", "1"])[0] == 2
+
+
+def test_bench_terrain_json_to_stdout():
+    """``--json -``: the JSON document alone on stdout, the table on stderr."""
+    r = subprocess.run([sys.executable, "-c", "from groundstation.cli.app import main; main()",
+                        "bench", "terrain", "--scenarios", "map1",
+                        "--planners", "pso", "--runs", "2", "--pop", "6", "--iters", "4", "--executor", "serial",
+                        "--json", "-"], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    doc = json.loads(r.stdout)
+    assert doc["table"]["map1"]["pso"]["runs"] == 2 and len(doc["runs"]["map1/pso"]) == 2
+    assert "PSO" in r.stderr and "bench terrain:" in r.stderr
