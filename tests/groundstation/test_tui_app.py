@@ -21,10 +21,12 @@ from missions.scenarios import scenario_names
 SIZE = (160, 50)
 
 
-async def wait_until(pilot, pred, timeout_s: float = 30.0, what: str = "condition") -> None:
+async def wait_until(pilot, pred, timeout_s: float = 30.0, what="condition") -> None:
+    """Poll ``pred``; ``what`` (a string, or a callable giving one at failure time) names it."""
     t_end = time.monotonic() + timeout_s
     while not pred():
-        assert time.monotonic() < t_end, f"{what} not reached within {timeout_s} s"
+        if time.monotonic() >= t_end:
+            raise AssertionError(f"{what() if callable(what) else what} not reached within {timeout_s} s")
         await pilot.pause(0.05)
 
 
@@ -110,10 +112,15 @@ async def test_map1_plan_verify_export_upload_fly(tmp_path):
         await wait_until(pilot, lambda: app.session.status.mission.current >= 3, timeout_s=40,
                          what="mission item 3")
         await wait_until(pilot, lambda: scr.query_one(MapWidget).vehicle is not None, what="vehicle on map")
-        await pilot.pause(0.3)
-        panel = dict(scr.query_one("#vehicle-panel").lines)
-        assert panel["Armed"] == "ARMED" and panel["Link"].startswith("OK")
-        assert panel["Mission"].startswith("item ") and int(panel["Mission"].split()[1].split("/")[0]) >= 4
+
+        def panel_shows_progress() -> bool:  # the panel refreshes on its own timer: wait, don't sleep
+            panel = dict(scr.query_one("#vehicle-panel").lines)
+            mission = panel.get("Mission", "")
+            return (panel.get("Armed") == "ARMED" and panel.get("Link", "").startswith("OK")
+                    and mission.startswith("item ") and int(mission.split()[1].split("/")[0]) >= 4)
+
+        await wait_until(pilot, panel_shows_progress,
+                         what=lambda: f"vehicle panel armed, link OK, item >= 4 ({dict(scr.query_one('#vehicle-panel').lines)})")
         assert scr.query_one(MapWidget).target is not None
         await pilot.press("r")
         await wait_until(pilot, lambda: app.session.status.mode == "RTL", what="RTL")
