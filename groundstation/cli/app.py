@@ -150,4 +150,6 @@ def main() -> None:
         typer.echo(f"error: internal error: {type(e).__name__}: {e} "
                    "(set UAVPLAN_DEBUG=1 for the traceback)", err=True)
         sys.exit(3)
+    if rc == 130:  # typer returns Ctrl-C (its Abort) as exit code 130 rather than raising
+        typer.echo("interrupted", err=True)
     sys.exit(rc if isinstance(rc, int) else 0)

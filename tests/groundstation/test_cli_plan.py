@@ -182,3 +182,17 @@ def test_bench_terrain_json_to_stdout():
     doc = json.loads(r.stdout)
     assert doc["table"]["map1"]["pso"]["runs"] == 2 and len(doc["runs"]["map1/pso"]) == 2
     assert "PSO" in r.stderr and "bench terrain:" in r.stderr
+
+
+def test_ctrl_c_says_interrupted_and_exits_130():
+    """Typer hands Ctrl-C back as exit code 130; the one line must still be printed."""
+    code = ("import groundstation.batch as b\n"
+            "def stop(*a, **k):\n"
+            "    raise KeyboardInterrupt\n"
+            "b.run_tasks = stop\n"
+            "from groundstation.cli.app import main\n"
+            "main()\n")
+    r = subprocess.run([sys.executable, "-c", code, "bench", "terrain", "--runs", "1", "--executor", "serial"],
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 130, r.stderr
+    assert r.stderr.strip().splitlines()[-1] == "interrupted" and "Traceback" not in r.stderr
