@@ -146,9 +146,11 @@ class CommandClient:
         await self.long(mavlink.MAV_CMD_DO_SET_MODE, *set_mode_params(autopilot, mode))
 
     async def start_mission(self, first: int = 0, last: int = 0) -> None:
-        """MISSION_START; falls back to DO_SET_MODE mission where it is unsupported."""
+        """MISSION_START from item ``first`` to ``last`` (the operator's indices; shifted
+        past ArduPilot's home slot); falls back to DO_SET_MODE mission where unsupported."""
+        off = self.conn.mission_seq_offset
         try:
-            await self.long(mavlink.MAV_CMD_MISSION_START, first, last)
+            await self.long(mavlink.MAV_CMD_MISSION_START, first + off, last + off if last > 0 else 0)
         except CommandError as e:
             if e.code != mavlink.MAV_RESULT_UNSUPPORTED:
                 raise

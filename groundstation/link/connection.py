@@ -302,6 +302,18 @@ class Connection:
     def vehicle(self) -> VehicleInfo | None:
         return self.vehicles.get(self.target_system) if self.target_system is not None else None
 
+    @property
+    def mission_seq_offset(self) -> int:
+        """1 when the vehicle keeps its home at MISSION seq 0 (ArduPilot), else 0.
+
+        Mission item indices on this side of the link (uploads, downloads, MISSION_START,
+        progress) are the operator's: item 0 is the first real item. For ArduPilot the
+        link adds the home slot on upload, drops it on download and shifts sequence
+        numbers by one, as QGroundControl and MAVProxy do.
+        """
+        v = self.vehicle
+        return 1 if v is not None and v.autopilot == mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA else 0
+
     async def wait_vehicle(self, timeout_s: float = 5.0) -> VehicleInfo:
         """Wait for the first heartbeat of a vehicle.
 

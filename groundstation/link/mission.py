@@ -32,7 +32,7 @@ from groundstation.link.mission_protocol import (
     Upload,
     type_name,
 )
-from missions.items import MissionItem, MissionType
+from missions.items import GLOBAL_FRAMES, MissionItem, MissionType
 
 Progress = Callable[[str, int, int], None]  # (phase, done, total)
 
@@ -84,6 +84,8 @@ class MissionClient:
     def __init__(self, conn: Connection, *, timeouts: MissionTimeouts | None = None,
                  restarts: int = 1) -> None:
         self.conn = conn
+        #: ArduPilot's MISSION seq 0 (its home) from the last download, if any
+        self.home_item: MissionItem | None = None
         self.timeouts = timeouts or MissionTimeouts()
         self.restarts = restarts
         self._lock = asyncio.Lock()  # one transfer at a time on this link
@@ -171,8 +173,11 @@ class MissionClient:
         t0 = time.monotonic()
         acked = True
         retries = 0
+        sent = list(items)
+        if mission_type == MissionType.MISSION and self.conn.mission_seq_offset:
+            sent = [_home_slot(items), *sent]  # ArduPilot overwrites seq 0 with its home
         for attempt in range(self.restarts + 1):
-            fsm = Upload(items, mission_type=mission_type, target=self._target(),
+            fsm = Upload(sent, mission_type=mission_type, target=self._target(),
                          timeouts=self.timeouts)
             try:
                 await self._run(fsm, progress)
@@ -218,6 +223,8 @@ class MissionClient:
 
         A download that stalls after receiving items is started over ``restarts`` times
         (at 20 % loss about one 200-item download in sixty loses one item six times).
+        From an ArduPilot vehicle the MISSION list comes without its seq 0 (home; kept
+        in :attr:`home_item`), renumbered from 0.
         """
         for attempt in range(self.restarts + 1):
             fsm = Download(mission_type=mission_type, target=self._target(),
@@ -229,7 +236,11 @@ class MissionClient:
                     continue
                 raise
             break
-        return fsm.result
+        got = list(fsm.result)
+        if mission_type == MissionType.MISSION and self.conn.mission_seq_offset and got:
+            self.home_item = got[0]
+            got = [it.with_seq(it.seq - 1) for it in got[1:]]
+        return got
 
     async def clear(self, *, mission_type: int = MissionType.MISSION) -> None:
         """Remove the vehicle's ``mission_type`` list."""
@@ -247,6 +258,15 @@ class MissionClient:
             if items is not None:
                 reports.append(await self.upload(items, mission_type=mtype, verify=verify))
         return reports
+
+
+def _home_slot(items: Sequence[MissionItem]) -> MissionItem:
+    """The placeholder sent as ArduPilot's seq 0 (it stores its own home there): a
+    NAV_WAYPOINT at the first global item's position, AMSL frame, as Mission Planner's
+    home row."""
+    first = next((it for it in items if it.frame in GLOBAL_FRAMES and (it.x or it.y)), None)
+    x, y = (first.x, first.y) if first is not None else (0.0, 0.0)
+    return MissionItem(seq=0, command=16, frame=0, x=x, y=y, z=0.0)
 
 
 def _report(fsm: Transfer, progress: Progress) -> None:

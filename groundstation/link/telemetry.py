@@ -117,7 +117,7 @@ class Telemetry:
 
     async def mission_progress(self) -> AsyncIterator[MissionProgress]:
         async for m in self.conn.messages(("MISSION_CURRENT",)):
-            yield MissionProgress(current=m.seq, total=getattr(m, "total", 0))
+            yield self._progress(MissionProgress(current=0, total=0), m)
 
     async def flight_mode(self) -> AsyncIterator[str]:
         async for m in self.conn.messages(("HEARTBEAT",)):
@@ -175,6 +175,12 @@ class Telemetry:
         for fn in list(self._listeners):
             fn(status)
 
+    def _progress(self, mission: MissionProgress, m: Any) -> MissionProgress:
+        """MISSION_CURRENT in the operator's item indices (ArduPilot's home slot removed)."""
+        off = self.conn.mission_seq_offset
+        total = int(getattr(m, "total", 0))
+        return replace(mission, current=max(int(m.seq) - off, 0), total=max(total - off, 0) if total else 0)
+
     def update(self, m: Any) -> None:
         """Fold one message into :attr:`status` (pure apart from the listeners)."""
         s = self.status
@@ -192,9 +198,9 @@ class Telemetry:
                 return
             s = replace(s, battery=b)
         elif t == "MISSION_CURRENT":
-            s = replace(s, mission=replace(s.mission, current=m.seq, total=getattr(m, "total", 0)))
+            s = replace(s, mission=self._progress(s.mission, m))
         elif t == "MISSION_ITEM_REACHED":
-            s = replace(s, mission=replace(s.mission, reached=m.seq))
+            s = replace(s, mission=replace(s.mission, reached=m.seq - self.conn.mission_seq_offset))
         elif t == "EXTENDED_SYS_STATE":
             s = replace(s, landed=LANDED_STATES.get(m.landed_state, "unknown"))
         elif t == "STATUSTEXT":

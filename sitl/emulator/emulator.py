@@ -16,6 +16,8 @@ from dataclasses import dataclass
 import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as mav
 
+from missions.convert import enu_to_geodetic
+from missions.items import MissionItem
 from planners.scenario import Scenario
 from sitl.emulator.commands import CommandHandler
 from sitl.emulator.config import EmulatorConfig
@@ -92,7 +94,8 @@ class Emulator:
         cfg = self.config
         self.missions = MissionServer(item_timeout_s=cfg.item_timeout_s,
                                       item_retries=cfg.item_retries, max_items=cfg.max_items,
-                                      reject_item=cfg.reject_item, on_statustext=self._queue_text)
+                                      reject_item=cfg.reject_item, on_statustext=self._queue_text,
+                                      home_item=self._home_item if cfg.autopilot == "ardupilot" else None)
         terrain = scenario.terrain_height if scenario is not None and scenario.terrain else None
         self.vehicle = Vehicle(cfg, self.missions, model=model, terrain_height=terrain)
         self.scheduler = TelemetryScheduler()
@@ -233,6 +236,12 @@ class Emulator:
 
     def _queue_text(self, severity: int, text: str) -> None:
         self._texts.append((severity, text))
+
+    def _home_item(self) -> MissionItem:
+        """ArduPilot's MISSION item 0: the home position (NAV_WAYPOINT, AMSL, as it reports)."""
+        lat, lon, alt = (float(c) for c in enu_to_geodetic(self.vehicle.datum, self.vehicle.launch))
+        return MissionItem(seq=0, command=mav.MAV_CMD_NAV_WAYPOINT, frame=mav.MAV_FRAME_GLOBAL,
+                           x=round(lat, 7), y=round(lon, 7), z=alt)
 
     # -- messages in -----------------------------------------------------------------
     def _on_message(self, ep: UdpEndpoint, msg: mav.MAVLink_message) -> None:

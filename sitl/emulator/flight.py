@@ -426,7 +426,7 @@ class Vehicle:
         if mode is FlightMode.MISSION:
             self._new_item()
             if self._mission_state == mav.MISSION_STATE_COMPLETE:
-                self.missions.current = 0
+                self.missions.current = self.missions.first_item
             self._mission_state = (mav.MISSION_STATE_ACTIVE if self.armed
                                    else mav.MISSION_STATE_NOT_STARTED)
         elif self._mission_state == mav.MISSION_STATE_ACTIVE:

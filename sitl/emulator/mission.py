@@ -124,11 +124,17 @@ class MissionServer:
         Fault injection ``(seq, MAV_MISSION_RESULT)``: that item is answered with that code.
     on_statustext
         Called with (severity, text) for events worth a STATUSTEXT.
+    home_item
+        ArduPilot's convention when given: MISSION item 0 is the home position. Whatever
+        an upload puts at seq 0 is replaced by ``home_item()`` (a downloaded mission shows
+        the vehicle's home there), and flying starts at seq 1. PX4 stores the list as sent.
     """
 
     def __init__(self, *, item_timeout_s: float = 0.25, item_retries: int = 5,
                  max_items: int = 10000, reject_item: tuple[int, int] | None = None,
-                 on_statustext: Callable[[int, str], None] | None = None) -> None:
+                 on_statustext: Callable[[int, str], None] | None = None,
+                 home_item: Callable[[], MissionItem] | None = None) -> None:
+        self.home_item = home_item
         self.item_timeout_s = item_timeout_s
         self.item_retries = item_retries
         self.max_items = max_items
@@ -145,6 +151,11 @@ class MissionServer:
     # -- queries ---------------------------------------------------------------------
     def items(self, mission_type: int = MissionType.MISSION) -> tuple[MissionItem, ...]:
         return self.stores[int(mission_type)]
+
+    @property
+    def first_item(self) -> int:
+        """The first MISSION item to fly: 1 when seq 0 is home (ArduPilot), else 0."""
+        return 1 if self.home_item is not None and len(self.stores[MissionType.MISSION]) > 1 else 0
 
     @property
     def uploading(self) -> bool:
@@ -230,6 +241,8 @@ class MissionServer:
         if up.expected < up.count:
             return [self._request(up, now)]
         self._upload = None
+        if mtype == MissionType.MISSION and self.home_item is not None:
+            up.items[0] = self.home_item()  # ArduPilot: seq 0 is home, whatever was sent
         self._replace(mtype, tuple(up.items))
         self._completed = (src, mtype, up.count)
         self._statustext(mav.MAV_SEVERITY_INFO,
@@ -283,7 +296,7 @@ class MissionServer:
     def set_current(self, seq: int) -> bool:
         """Make ``seq`` the current MISSION item (False if there is no such item)."""
         if 0 <= seq < len(self.stores[MissionType.MISSION]):
-            self.current = seq
+            self.current = max(seq, self.first_item)  # ArduPilot never flies home (seq 0)
             return True
         return False
 
@@ -298,7 +311,7 @@ class MissionServer:
     def _replace(self, mtype: int, items: tuple[MissionItem, ...]) -> None:
         self.stores[mtype] = items
         if mtype == MissionType.MISSION:
-            self.current = 0
+            self.current = self.first_item
             self.generation += 1
 
     def _request(self, up: _Upload, now: float) -> Outgoing:

@@ -314,3 +314,34 @@ async def test_vehicle_that_signs_while_we_do_not_gets_a_hint():
         with pytest.raises(MissionTimeoutError, match="signs its messages.*--signing-key"):
             await v.mission.upload(make_items(3))
         assert len(emu.missions.items()) == 0
+
+
+async def test_ardupilot_home_slot_is_added_on_upload_and_dropped_on_download():
+    """ArduPilot keeps home at MISSION seq 0: the operator's item 0 (the takeoff) must not
+    land there. The link adds the slot, strips it on download and shifts progress."""
+    items = make_items(5)
+    async with vehicle_pair(autopilot="ardupilot", speedup=20.0) as (emu, v):
+        rep = await v.mission.upload(items)  # verified by read-back
+        assert rep.count == 5 and rep.verified
+        stored = emu.missions.items()
+        assert len(stored) == 6 and stored[0].command == Cmd.NAV_WAYPOINT  # the vehicle's home
+        assert compare_missions(items, [it.with_seq(it.seq - 1) for it in stored[1:]]) is None
+        assert stored[1].command == Cmd.NAV_TAKEOFF  # the takeoff survived
+        got = await v.mission.download()
+        assert compare_missions(items, got) is None and [it.seq for it in got] == list(range(5))
+        assert v.mission.home_item is not None and v.mission.home_item.seq == 0
+        await v.action.arm()
+        await v.action.start_mission()
+        await wait_for(lambda: emu.status().mode == "mission", 2.0)
+        assert emu.status().mission_seq >= 1  # the vehicle never flies its home slot
+        await wait_for(lambda: v.telemetry.status.mission.total == 5, 2.0)
+        assert 0 <= v.telemetry.status.mission.current < 5  # the operator's numbering
+        await v.action.land()
+
+
+async def test_px4_mission_goes_up_as_sent():
+    items = make_items(4)
+    async with vehicle_pair(autopilot="px4") as (emu, v):
+        await v.mission.upload(items)
+        assert compare_missions(items, list(emu.missions.items())) is None
+        assert v.mission.home_item is None

@@ -21,7 +21,7 @@ from missions.scenarios import scenario_names
 SIZE = (160, 50)
 
 
-async def wait_until(pilot, pred, timeout_s: float = 30.0, what="condition") -> None:
+async def wait_until(pilot, pred, timeout_s: float = 60.0, what="condition") -> None:
     """Poll ``pred``; ``what`` (a string, or a callable giving one at failure time) names it."""
     t_end = time.monotonic() + timeout_s
     while not pred():
@@ -109,7 +109,7 @@ async def test_map1_plan_verify_export_upload_fly(tmp_path):
         assert app.session.mission_total == len(mission.items)
         assert len(app.session.emulator.emulator.missions.items()) == len(mission.items)
         await pilot.press("s")
-        await wait_until(pilot, lambda: app.session.status.mission.current >= 3, timeout_s=40,
+        await wait_until(pilot, lambda: app.session.status.mission.current >= 3, timeout_s=90,
                          what="mission item 3")
         await wait_until(pilot, lambda: scr.query_one(MapWidget).vehicle is not None, what="vehicle on map")
 

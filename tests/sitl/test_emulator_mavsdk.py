@@ -91,7 +91,13 @@ async def test_mavsdk_upload_and_download_50_items_identical(drone, emulator):
     await asyncio.wait_for(drone.mission_raw.upload_mission(items), 10)
     assert emulator[0].status().mission_count == 50
     back = await asyncio.wait_for(drone.mission_raw.download_mission(), 10)
-    assert len(back) == 50 and all(same(a, b) for a, b in zip(items, back, strict=True))
+    assert len(back) == 50
+    if emulator[0].emulator.config.autopilot == "ardupilot":  # seq 0 is home there, whatever was sent
+        home, want = back[0], emulator[0].emulator._home_item()
+        assert home.command == 16 and home.frame == 0 and home.z == pytest.approx(want.z, abs=1e-3)
+        assert (home.x, home.y) == (round(want.x * 1e7), round(want.y * 1e7))
+        items, back = items[1:], back[1:]
+    assert all(same(a, b) for a, b in zip(items, back, strict=True))
 
 
 async def test_mavsdk_sees_autopilot_and_home(drone):
