@@ -135,5 +135,7 @@ def evolve(state: T, **changes: Any) -> T:
 
 
 def box(x: Arr, lo: Arr, hi: Arr) -> Arr:
-    """Clip to ``[lo, hi]`` (``np.clip`` is slower for small arrays; same values for lo <= hi)."""
+    """Clip to ``[lo, hi]``: raise to ``lo``, then cap at ``hi`` (``hi`` wins where lo > hi,
+    as in the DBO authors' ``Bounds()``; ``np.clip`` is slower for small arrays and gives
+    the same values where lo <= hi)."""
     return np.minimum(np.maximum(x, lo), hi)

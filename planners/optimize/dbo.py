@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from planners.optimize._core import Arr, Method, Objective, round_half_up, uniform
+from planners.optimize._core import Arr, Method, Objective, box, round_half_up, uniform
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -76,11 +76,6 @@ def init(obj: Objective, lb: Arr, ub: Arr, n: int, rng: np.random.Generator, p: 
     return DBOState(x, f, x.copy(), f.copy(), x.copy())
 
 
-def _box(x: Arr, lo: Arr, hi: Arr) -> Arr:
-    # The authors' Bounds(): raise to lo, then cap at hi (hi wins when lo > hi).
-    return np.minimum(np.maximum(x, lo), hi)
-
-
 def step(s: DBOState, obj: Objective, t: int, T: int, rng: np.random.Generator, p: DBOParams,
          lb: Arr, ub: Arr) -> DBOState:
     n, d = s.x.shape
@@ -97,20 +92,20 @@ def step(s: DBOState, obj: Objective, t: int, T: int, rng: np.random.Generator, 
     else:
         theta = rng.integers(1, 181, size=e1)[:, None] * np.pi / 180.0
         x[:e1] = px + np.tan(theta) * np.abs(px - xx)                  # Eq. (2)
-    x[:e1] = _box(x[:e1], lb, ub)
+    x[:e1] = box(x[:e1], lb, ub)
     fit[:e1] = obj(x[:e1])
     best_xx = x[int(np.argmin(fit))]                                   # local best X*
     R = 1.0 - t / T                                                    # R = 1 - t/M
-    lo1, hi1 = _box(best_xx * (1 - R), lb, ub), _box(best_xx * (1 + R), lb, ub)   # Eq. (3)
-    lo2, hi2 = _box(best_x * (1 - R), lb, ub), _box(best_x * (1 + R), lb, ub)     # Eq. (5)
+    lo1, hi1 = box(best_xx * (1 - R), lb, ub), box(best_xx * (1 + R), lb, ub)   # Eq. (3)
+    lo2, hi2 = box(best_x * (1 - R), lb, ub), box(best_x * (1 + R), lb, ub)     # Eq. (5)
     pb = s.px[e1:e2]
-    x[e1:e2] = _box(best_xx + rng.random(pb.shape) * (pb - lo1)
+    x[e1:e2] = box(best_xx + rng.random(pb.shape) * (pb - lo1)
                     + rng.random(pb.shape) * (pb - hi1), lo1, hi1)       # Eq. (4) brood balls
     ps = s.px[e2:e3]
-    x[e2:e3] = _box(ps + rng.standard_normal((ps.shape[0], 1)) * (ps - lo2)
+    x[e2:e3] = box(ps + rng.standard_normal((ps.shape[0], 1)) * (ps - lo2)
                     + rng.random(ps.shape) * (ps - hi2), lb, ub)         # Eq. (6) small beetles
     pt = s.px[e3:]
-    x[e3:] = _box(best_x + rng.standard_normal(pt.shape)
+    x[e3:] = box(best_x + rng.standard_normal(pt.shape)
                   * (np.abs(pt - best_xx) + np.abs(pt - best_x)) / 2.0, lb, ub)  # Eq. (7) thieves
     fit[e1:] = obj(x[e1:])
     better = fit < s.pfit

@@ -73,7 +73,8 @@ class Emulator:
         URLs such as ``udpout:127.0.0.1:14550`` or ``udpin:127.0.0.1:0`` (port 0: any free
         port; read :attr:`addresses` after ``start``).
     rng
-        Generator of the lossy-link shim (one child per endpoint and direction).
+        Generator of the lossy-link shim (one child per endpoint and direction); default
+        ``np.random.default_rng(0)``, so that a run without one is still reproducible.
     scenario
         Optional scenario whose terrain is the ground (landing, terrain-relative frames).
         Its home, start and vehicle limits go into the config: see
@@ -90,7 +91,7 @@ class Emulator:
         if not endpoints:
             raise EndpointError("at least one endpoint is needed")
         self.urls = [EndpointUrl.parse(u) for u in endpoints]
-        self._rng = rng if rng is not None else np.random.default_rng()
+        self._rng = rng if rng is not None else np.random.default_rng(0)
         cfg = self.config
         self.missions = MissionServer(item_timeout_s=cfg.item_timeout_s,
                                       item_retries=cfg.item_retries, max_items=cfg.max_items,

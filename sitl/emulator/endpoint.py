@@ -75,7 +75,7 @@ class UdpEndpoint(asyncio.DatagramProtocol):
         self.url = url
         self.codec = make_codec(_Writer(self), sysid=sysid, compid=compid,
                                 signing_key=signing_key, link_id=link_id)
-        rng_in, rng_out = (rng or np.random.default_rng()).spawn(2)
+        rng_in, rng_out = (rng or np.random.default_rng(0)).spawn(2)  # seeded: reproducible
         self.incoming = LossyLink(drop=drop, duplicate=duplicate, reorder=reorder, rng=rng_in)
         self.outgoing = LossyLink(drop=drop, duplicate=duplicate, reorder=reorder, rng=rng_out)
         self._on_message = on_message
