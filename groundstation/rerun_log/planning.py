@@ -77,6 +77,7 @@ class PlanLogger:
         self.terms = terms
         self.base = E.plan(scenario, planner)
         self.calls = 0  # callback calls seen (iterations or steps)
+        self._rank_cache: dict[int, NDArray[np.int_]] = {}
         self.logged_iterations = 0
         self._reset()
         self._last_x: FloatArray | None = None
@@ -118,10 +119,17 @@ class PlanLogger:
             self._best.append(self._last_x)
         if p.swarm_sample and (it - 1) % p.swarm_every == 0:
             order = np.argsort(np.asarray(res.population_fun), kind="stable")
-            k = min(p.swarm_sample, order.size)
-            pick = order[np.unique(np.linspace(0, order.size - 1, k).round().astype(int))]
+            pick = order[self._ranks(order.size)]
             self._swarm_it.append(it)
             self._swarm.append(np.asarray(res.population)[pick])
+
+    def _ranks(self, n: int) -> NDArray[np.int_]:
+        """Evenly spaced ranks (best to worst) of the ``swarm_sample`` paths logged from a
+        population of ``n``; the same every iteration, so computed once per size."""
+        if n not in self._rank_cache:
+            k = min(self.params.swarm_sample, n)
+            self._rank_cache[n] = np.unique(np.linspace(0, n - 1, k).round().astype(int))
+        return self._rank_cache[n]
 
     def _step(self, k: int, q: Any) -> None:
         self._pos_it.append(k)
