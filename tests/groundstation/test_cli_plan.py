@@ -196,3 +196,16 @@ def test_ctrl_c_says_interrupted_and_exits_130():
                        capture_output=True, text=True, timeout=120)
     assert r.returncode == 130, r.stderr
     assert r.stderr.strip().splitlines()[-1] == "interrupted" and "Traceback" not in r.stderr
+
+
+def test_ctrl_c_while_the_cli_imports_is_one_line_too():
+    code = ("import sys\n"
+            "class Stop:\n"
+            "    def find_spec(self, name, path=None, target=None):\n"
+            "        if name == 'groundstation.cli.app':\n"
+            "            raise KeyboardInterrupt\n"
+            "sys.meta_path.insert(0, Stop())\n"
+            "from groundstation.console import main\n"
+            "main()\n")
+    r = subprocess.run([sys.executable, "-c", code, "--help"], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 130 and r.stderr == "interrupted\n", r.stderr
