@@ -27,7 +27,7 @@ import json
 import logging
 import os
 import time
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal, Protocol
@@ -97,6 +97,22 @@ def call_task(fn: Callable[[Any], Any], task: Any) -> TaskResult:
     except Exception as e:  # a failed run is data, not a crash of the whole experiment
         return TaskResult(task.key, False, None, f"{type(e).__name__}: {e}", time.perf_counter() - t0)
     return TaskResult(task.key, True, value, "", time.perf_counter() - t0)
+
+
+def _refuse_to_discard(path: Path, meta: Mapping[str, Any] | None, keys: Sequence[str]) -> None:
+    """A fresh run would start ``path`` over: refuse when it holds an unfinished run of
+    this very experiment (same settings), the one case where ``resume`` would save work.
+    A finished one, or one with other settings, is replaced as before."""
+    try:
+        old_meta, old = read_results(path)
+    except (OSError, ValueError):
+        return
+    if meta is None or old_meta != _jsonable(meta):
+        return
+    n = sum(1 for k in keys if k in old and old[k].ok)
+    if 0 < n < len(keys):
+        raise ValueError(f"{path} holds {n} of {len(keys)} runs of this experiment, unfinished: "
+                         "resume it (--resume) or remove the file to start over")
 
 
 def read_results(path: str | os.PathLike[str]) -> tuple[dict[str, Any] | None, dict[str, TaskResult]]:
@@ -222,6 +238,8 @@ def run_tasks(tasks: Sequence[Any], fn: Callable[[Any], Any], *, executor: str =
         raise ValueError("resume needs a results file")
     path = Path(results_path) if results_path is not None else None
     done: dict[str, TaskResult] = {}
+    if not resume and path is not None and path.exists():
+        _refuse_to_discard(path, meta, keys)
     if resume and path is not None and path.exists():
         old_meta, old = read_results(path)
         if meta is not None and old_meta is not None and old_meta != _jsonable(meta):

@@ -97,6 +97,30 @@ def test_interrupted_run_resumes_without_redoing_finished_runs(tmp_path):
         run_tasks(jobs, draw, results_path=path, resume=True, meta={"seed": 6}, progress=False)
 
 
+def test_a_fresh_run_does_not_discard_an_unfinished_journal(tmp_path):
+    """Forgetting --resume after an interruption must not throw the finished runs away."""
+    jobs = [Job(f"j{i}", s) for i, s in enumerate(spawn_seeds(2, 4))]
+    path = tmp_path / "runs.jsonl"
+    meta = {"experiment": "draws"}
+
+    def stop_after_two(job, seen=[]):  # noqa: B006  (counts across calls)
+        if len(seen) == 2:
+            raise KeyboardInterrupt
+        seen.append(job.key)
+        return draw(job)
+
+    with pytest.raises(KeyboardInterrupt):
+        run_tasks(jobs, stop_after_two, results_path=path, meta=meta, progress=False)
+    before = path.read_text()
+    with pytest.raises(ValueError, match="holds 2 of 4 runs.*--resume"):
+        run_tasks(jobs, draw, results_path=path, meta=meta, progress=False)
+    assert path.read_text() == before  # untouched
+    # other settings, or a finished journal: a fresh run replaces it as before
+    run_tasks(jobs, draw, results_path=path, meta={"experiment": "other"}, progress=False)
+    run_tasks(jobs, draw, results_path=path, meta={"experiment": "other"}, progress=False)
+    assert len(read_results(path)[1]) == 4
+
+
 def test_bad_arguments():
     jobs = [Job("a", spawn_seeds(0, 1)[0])] * 2
     with pytest.raises(ValueError, match="unique"):
