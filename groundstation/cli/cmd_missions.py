@@ -28,6 +28,7 @@ from missions import formats, pathfile
 from missions.convert import (
     MissionOptions,
     flown_path,
+    geodetic_to_enu,
     launch_point,
     mission_to_path,
     path_to_mission,
@@ -225,6 +226,42 @@ def export_cmd(
 
 
 # -- import -----------------------------------------------------------------------------
+def _is_kml(file: Path, fmt: Any) -> bool:
+    if fmt is not None:
+        return bool(fmt.value == "kml")
+    return file.suffix.lower() == ".kml"
+
+
+def _import_kml(file: Path, scenario: str | None, out: Path | None, json: bool) -> None:
+    """``uavplan import`` of a KML: the (lat, lon, alt AMSL) line, and the path with --scenario."""
+    from missions import kml
+
+    try:
+        geo = kml.loads(_read(file))
+    except MissionFileError as e:
+        fail(f"{file}: {e}")
+    sc = _scenario(scenario) if scenario else None
+    path = None if sc is None else geodetic_to_enu(sc.home, geo[:, 0], geo[:, 1], geo[:, 2])
+    if out is not None:
+        assert sc is not None and path is not None
+        if len(path) < 2:
+            fail(f"{file}: fewer than 2 points on the path line; no path to write")
+        _write(out, pathfile.dumps(pathfile.PathDoc(waypoints=path, scenario=sc.name,
+                                                    planner="import:kml", status="exact")))
+    if json:
+        emit_json({"file": str(file), "format": "kml", "home": None, "items": [], "fence": [], "rally": [],
+                   "line": geo.tolist(), "path": None if path is None else path.tolist(),
+                   "scenario": None if sc is None else sc.name})
+        return
+    typer.echo(f"{file} (kml): a path line of {len(geo)} points, no mission items (KML has none)")
+    for la, lo, al in geo:
+        typer.echo(f"  {la:.8f} {lo:.8f} {al:9.2f} m AMSL")
+    if path is not None:
+        typer.echo(f"path in {sc.name if sc else ''}: {len(path)} waypoints")
+        if out is not None:
+            typer.echo(f"wrote {out}")
+
+
 def import_mission(file: Path, fmt: str | None) -> tuple[str, Mission]:
     text = _read(file)
     if fmt is None:
@@ -242,18 +279,24 @@ def import_mission(file: Path, fmt: str | None) -> tuple[str, Mission]:
 
 @app.command("import")
 def import_cmd(
-    file: Annotated[Path, typer.Argument(help=".waypoints or .plan file")],
+    file: Annotated[Path, typer.Argument(help=".waypoints, .plan or .kml file")],
     fmt: Annotated[FormatName | None, typer.Option(
-        "--format", "-f", help="wpl or plan (default: from the extension or content)")] = None,
+        "--format", "-f", help="wpl, plan or kml (default: from the extension or content)")] = None,
     scenario: Annotated[str | None, typer.Option(
         "--scenario", help="scenario whose local frame the path is given in")] = None,
     out: Annotated[Path | None, typer.Option(
         "--out", "-o", help="write the path as a path file (needs --scenario)")] = None,
     json: Annotated[bool, typer.Option("--json", help="JSON on stdout")] = False,
 ) -> None:
-    """Read a mission file back into mission items (and a path with --scenario)."""
+    """Read a mission file back into mission items (and a path with --scenario).
+
+    A ``.kml`` carries no MAVLink items: its path line becomes the path (every vertex, the
+    takeoff and landing points included)."""
     if out is not None and scenario is None:
         fail("--out needs --scenario (the path is written in a scenario's local frame)")
+    if _is_kml(file, fmt):
+        _import_kml(file, scenario, out, json)
+        return
     name, mission = import_mission(file, fmt.value if fmt else None)
     sc = _scenario(scenario) if scenario else None
     path = None

@@ -99,6 +99,27 @@ def test_import_json_and_path_file(path_file, tmp_path):
     np.testing.assert_allclose(doc.waypoints, dense_env1_path(), atol=0.01)
 
 
+def test_import_kml_gives_its_line_as_the_path(path_file, tmp_path):
+    """KML has no MAVLink items: its line (takeoff, waypoints, landing) becomes the path."""
+    out = tmp_path / "m.kml"
+    assert runner.invoke(app, ["export", str(path_file), "--out", str(out)]).exit_code == 0
+    back = tmp_path / "back.json"
+    r = runner.invoke(app, ["import", str(out), "--scenario", "env1", "--out", str(back), "--json"])
+    assert r.exit_code == 0, r.output
+    d = json.loads(r.stdout)
+    assert d["format"] == "kml" and d["items"] == [] and len(d["line"]) == len(d["path"])
+    path = loads(back.read_text()).waypoints
+    want = dense_env1_path()
+    # the waypoints are there, in order, between the takeoff point and the landing point
+    np.testing.assert_allclose(path[1:1 + len(want) - 1], want[1:], atol=0.01)
+    r = runner.invoke(app, ["import", str(out)])
+    assert r.exit_code == 0 and "no mission items" in r.stdout
+    bad = tmp_path / "bad.kml"
+    bad.write_text('<kml xmlns="http://www.opengis.net/kml/2.2"><Document/></kml>')
+    r = runner.invoke(app, ["import", str(bad)])
+    assert r.exit_code == 2 and "no LineString" in r.output
+
+
 def test_import_detects_format_from_content(path_file, tmp_path):
     out = tmp_path / "m.plan"
     runner.invoke(app, ["export", str(path_file), "--out", str(out)])
@@ -133,7 +154,7 @@ WPL_HOME = "QGC WPL 110\n0\t1\t0\t16\t0\t0\t0\t0\t47.0\t8.0\t500\t1\n"
         "items": [{"type": "SimpleItem", "command": 16, "frame": 6, "autoContinue": True,
                    "params": [0, 0, 0, 0, 47, 8]}]}}), ["mission.items[0].params"]),
     ("a.plan", json.dumps({"fileType": "Plan", "version": 1}), ["mission: missing"]),
-    ("a.kml", "<kml/>", ["cannot be read as a mission"]),
+    ("a.kml", "<kml/>", ["no LineString"]),
     ("a.bin", "hello", ["cannot tell the format"]),
 ])
 def test_import_malformed_exit_2_naming_line_or_field(tmp_path, name, text, fragments):
