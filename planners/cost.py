@@ -97,18 +97,19 @@ def _shape_terms(paths: FloatArray, params: CostParams | None) -> tuple[FloatArr
     """
     d = np.diff(paths, axis=-2)  # (..., n-1, 3)
     dx, dy, dz = d[..., 0], d[..., 1], d[..., 2]
-    h2 = dx * dx + dy * dy
-    l2 = h2 + dz * dz
-    f1 = np.sqrt(l2).sum(axis=-1)
-    if params is None or d.shape[-2] < 2:
-        return f1, np.zeros(paths.shape[:-2])
-    dot = dx[..., :-1] * dx[..., 1:] + dy[..., :-1] * dy[..., 1:] + dz[..., :-1] * dz[..., 1:]
-    cross2 = l2[..., :-1] * l2[..., 1:] - dot * dot
-    theta = np.arctan2(np.sqrt(np.maximum(cross2, 0.0)), dot)  # in [0, pi]
-    phi = np.arctan2(dz, np.sqrt(h2))
-    turn = np.maximum(np.abs(theta) - math.radians(params.theta_max_deg), 0.0)
-    climb = np.maximum(np.abs(phi[..., 1:] - phi[..., :-1]) - math.radians(params.phi_max_deg), 0.0)
-    return f1, (params.lambda_turn * turn * turn + params.lambda_climb * climb * climb).sum(axis=-1)
+    with np.errstate(over="ignore", invalid="ignore"):  # huge or non-finite input: inf/NaN terms
+        h2 = dx * dx + dy * dy
+        l2 = h2 + dz * dz
+        f1 = np.sqrt(l2).sum(axis=-1)
+        if params is None or d.shape[-2] < 2:
+            return f1, np.zeros(paths.shape[:-2])
+        dot = dx[..., :-1] * dx[..., 1:] + dy[..., :-1] * dy[..., 1:] + dz[..., :-1] * dz[..., 1:]
+        cross2 = l2[..., :-1] * l2[..., 1:] - dot * dot
+        theta = np.arctan2(np.sqrt(np.maximum(cross2, 0.0)), dot)  # in [0, pi]
+        phi = np.arctan2(dz, np.sqrt(h2))
+        turn = np.maximum(theta - math.radians(params.theta_max_deg), 0.0)
+        climb = np.maximum(np.abs(phi[..., 1:] - phi[..., :-1]) - math.radians(params.phi_max_deg), 0.0)
+        return f1, (params.lambda_turn * turn * turn + params.lambda_climb * climb * climb).sum(axis=-1)
 
 
 def collision_cost(scenario: Scenario, points: FloatArray, times: FloatArray | None,

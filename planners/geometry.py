@@ -105,20 +105,21 @@ def cylinder_clearance(scenario: Scenario, points: ArrayLike) -> FloatArray:
         return np.full(p.shape[:-1], np.inf)
     # in place on contiguous components: this runs on every dense sample of a swarm
     x, y, z = (np.ascontiguousarray(p[..., i])[..., None] for i in range(3))
-    radial = np.subtract(x, centers[:, 0])
-    np.square(radial, out=radial)
-    tmp = np.subtract(y, centers[:, 1])
-    np.square(tmp, out=tmp)
-    radial += tmp
-    np.sqrt(radial, out=radial)
-    radial -= radii
-    np.maximum(radial, 0.0, out=radial)
-    np.square(radial, out=radial)
-    np.subtract(z, heights, out=tmp)  # above the top: z - H; below the ground: -z
-    np.maximum(tmp, -z, out=tmp)
-    np.maximum(tmp, 0.0, out=tmp)
-    np.square(tmp, out=tmp)
-    radial += tmp
+    with np.errstate(over="ignore"):  # astronomically far points: distance inf, as it should be
+        radial = np.subtract(x, centers[:, 0])
+        np.square(radial, out=radial)
+        tmp = np.subtract(y, centers[:, 1])
+        np.square(tmp, out=tmp)
+        radial += tmp
+        np.sqrt(radial, out=radial)
+        radial -= radii
+        np.maximum(radial, 0.0, out=radial)
+        np.square(radial, out=radial)
+        np.subtract(z, heights, out=tmp)  # above the top: z - H; below the ground: -z
+        np.maximum(tmp, -z, out=tmp)
+        np.maximum(tmp, 0.0, out=tmp)
+        np.square(tmp, out=tmp)
+        radial += tmp
     return np.sqrt(radial.min(axis=-1))
 
 
