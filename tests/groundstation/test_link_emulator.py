@@ -345,3 +345,18 @@ async def test_px4_mission_goes_up_as_sent():
         await v.mission.upload(items)
         assert compare_missions(items, list(emu.missions.items())) is None
         assert v.mission.home_item is None
+
+
+async def test_fly_a_whole_mission_on_ardupilot():
+    """Takeoff to landing through ArduPilot's home slot: progress in the operator's numbers."""
+    h = emulator.DEFAULT_HOME
+    items = [MissionItem(seq=0, command=Cmd.NAV_TAKEOFF, x=h.lat, y=h.lon, z=6.0),
+             MissionItem(seq=1, command=Cmd.NAV_WAYPOINT, x=h.lat + 0.0002, y=h.lon, z=6.0),
+             MissionItem(seq=2, command=Cmd.NAV_LAND, x=h.lat + 0.0002, y=h.lon, z=0.0)]
+    async with vehicle_pair(autopilot="ardupilot", speedup=50.0, timeouts=MissionTimeouts()) as (emu, v):
+        rep = await asyncio.wait_for(fly(v, items), 30)
+        assert rep.outcome == "landed", rep.message
+        assert rep.max_item == 2 and rep.upload.count == 3  # the landing item, in our numbering
+        assert not emu.status().armed and emu.status().mission_count == 4
+        lat, _, _ = emu.vehicle.geodetic()
+        assert lat == pytest.approx(h.lat + 0.0002, abs=2e-5)  # it went to the waypoint
