@@ -99,4 +99,12 @@ def run() -> list[Row]:
     t_plan = rows[0].value
     rows.append(Row(bench=NAME, name="ahapso map1 50x300 plan time", value=t_plan, unit="s",
                     target="well under 1 s", note=f"{rows[0].note}"))
+    # reference: the same ratio at twice the paper's swarm (the per-call overhead is the
+    # same, the per-particle work doubles), to show where (b) is bounded
+    big = dataclasses.replace(default, pop_size=100)
+    t_big = min(_timed_plan(sc, big)[0] for _ in range(2))
+    t_big_pp, _ = _timed_plan(sc, dataclasses.replace(big, vectorized=False))
+    rows.append(Row(bench=NAME, name="per-particle / swarm at pop 100 (reference)", value=t_big_pp, unit="s",
+                    baseline=t_big, baseline_name="swarm-vectorized plan, pop 100",
+                    note="not a target: the paper's setting is pop 50"))
     return rows

@@ -110,8 +110,9 @@ class TerrainPlannerParams:
         legs up to 189 m, which covers the ~134 m legs of a near-straight 10-waypoint
         path. The cost's own default samples every leg as if it were as long as the
         bounds' diagonal (55 samples per leg on map1), which makes a swarm evaluation
-        about 4x dearer and the paper's setting take about 3x longer (0.96 s vs 0.33 s
-        on map1, ``make bench``), for final paths within 1%. Fewer samples are faster but let optimizers skim crests between
+        several times dearer and the paper's setting take 3-6x longer on map1 (1-2 s vs
+        0.33 s, ``make bench``; that row is memory-bound and swings with the machine's
+        load), for final paths within 1%. Fewer samples are faster but let optimizers skim crests between
         samples: at 4, GWO's paths on map1 failed the final segment check in 15 of 30
         runs (0 of 12 at 6 and 8). ``None`` uses the cost's default. Whatever the
         optimizer saw, the returned path is judged by the full cost and the exact
