@@ -180,12 +180,13 @@ def radar_cost(scenario: Scenario, points: FloatArray, params: CostParams, scale
         return np.zeros(lead)
     m = points.shape[-2]
     rows = math.prod(lead)
-    reach2 = (radii + params.radar_buffer_m) ** 2
+    reach = radii + params.radar_buffer_m
+    reach2 = reach * reach
     comp = np.moveaxis(points, -1, 0).reshape(3, -1)  # a view for geometry.sample_legs' layout
     sel: NDArray[np.intp] | None = None
     if (paths is not None and leg_index is not None
             and m - 1 >= RADAR_SCREEN_MIN_SAMPLES * (paths.shape[-2] - 1)):
-        near_leg = geometry.legs_near_spheres(paths, centers, np.sqrt(reach2)).reshape(-1, paths.shape[-2] - 1)
+        near_leg = geometry.legs_near_spheres(paths, centers, reach).reshape(-1, paths.shape[-2] - 1)
         sel = np.flatnonzero(near_leg[:, leg_index])  # samples on near legs, flat index
         if not sel.size:
             return np.zeros(lead)

@@ -305,14 +305,10 @@ def decode(scenario: Scenario, x: FloatArray, encoding: Encoding) -> FloatArray:
         z = ground + _endpoint_agl(scenario)[0] + np.cumsum(r * np.sin(psi), axis=1)
     elif encoding == "spherical-closed":
         w = _closed_walk(scenario, v)  # (pop, n, 3): x, y, height above ground
-        paths = np.empty((pop, w.shape[1] + 2, 3))
-        inner = paths[:, 1:-1]
-        np.minimum(np.maximum(w[..., :2], (x0, y0)), (x1, y1), out=inner[..., :2])
-        ground = scenario.terrain_height(inner[..., 0], inner[..., 1])
-        inner[..., 2] = _clip_z(scenario, np.add(ground, w[..., 2], out=w[..., 2]), ground)
-        paths[:, 0] = scenario.start_array
-        paths[:, -1] = scenario.goal_array
-        return paths[0] if single else paths
+        wx = np.minimum(np.maximum(w[..., 0], x0), x1)
+        wy = np.minimum(np.maximum(w[..., 1], y0), y1)
+        ground = scenario.terrain_height(wx, wy)
+        z = ground + w[..., 2]
     else:
         raise ValueError(f"unknown encoding {encoding!r}")
     paths = np.empty((pop, wx.shape[1] + 2, 3))

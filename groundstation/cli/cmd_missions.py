@@ -227,9 +227,28 @@ def export_cmd(
 
 # -- import -----------------------------------------------------------------------------
 def _is_kml(file: Path, fmt: Any) -> bool:
-    if fmt is not None:
-        return bool(fmt.value == "kml")
-    return file.suffix.lower() == ".kml"
+    try:
+        return formats.format_for(file, fmt.value if fmt is not None else None) == "kml"
+    except ValueError:  # no known extension: import_mission looks at the content
+        return False
+
+
+def _write_path(file: Path, out: Path | None, scenario: str, path: Any, name: str, what: str) -> None:
+    """``--out``: the imported path as a path file naming ``scenario`` as given (a bundled
+    name or a file), at least 2 points."""
+    if out is None:
+        return
+    if len(path) < 2:
+        fail(f"{file}: fewer than 2 {what}; no path to write")
+    _write(out, pathfile.dumps(pathfile.PathDoc(waypoints=path, scenario=scenario,
+                                                planner=f"import:{name}", status="exact")))
+
+
+def _echo_path(sc: Scenario | None, path: Any, out: Path | None) -> None:
+    if sc is not None and path is not None:
+        typer.echo(f"path in {sc.name}: {len(path)} waypoints")
+        if out is not None:
+            typer.echo(f"wrote {out}")
 
 
 def _import_kml(file: Path, scenario: str | None, out: Path | None, json: bool) -> None:
@@ -241,13 +260,10 @@ def _import_kml(file: Path, scenario: str | None, out: Path | None, json: bool) 
     except MissionFileError as e:
         fail(f"{file}: {e}")
     sc = _scenario(scenario) if scenario else None
-    path = None if sc is None else geodetic_to_enu(sc.home, geo[:, 0], geo[:, 1], geo[:, 2])
-    if out is not None:
-        assert sc is not None and path is not None
-        if len(path) < 2:
-            fail(f"{file}: fewer than 2 points on the path line; no path to write")
-        _write(out, pathfile.dumps(pathfile.PathDoc(waypoints=path, scenario=sc.name,
-                                                    planner="import:kml", status="exact")))
+    path = None
+    if sc is not None:
+        path = geodetic_to_enu(sc.home, geo[:, 0], geo[:, 1], geo[:, 2])
+        _write_path(file, out, scenario or sc.name, path, "kml", "points on the path line")
     if json:
         emit_json({"file": str(file), "format": "kml", "home": None, "items": [], "fence": [], "rally": [],
                    "line": geo.tolist(), "path": None if path is None else path.tolist(),
@@ -256,10 +272,7 @@ def _import_kml(file: Path, scenario: str | None, out: Path | None, json: bool) 
     typer.echo(f"{file} (kml): a path line of {len(geo)} points, no mission items (KML has none)")
     for la, lo, al in geo:
         typer.echo(f"  {la:.8f} {lo:.8f} {al:9.2f} m AMSL")
-    if path is not None:
-        typer.echo(f"path in {sc.name if sc else ''}: {len(path)} waypoints")
-        if out is not None:
-            typer.echo(f"wrote {out}")
+    _echo_path(sc, path, out)
 
 
 def import_mission(file: Path, fmt: str | None) -> tuple[str, Mission]:
@@ -305,12 +318,7 @@ def import_cmd(
             path = mission_to_path(sc, mission)
         except ValueError as e:
             fail(f"{file}: {e}")
-        if out is not None:
-            if len(path) < 2:
-                fail(f"{file}: fewer than 2 position items; no path to write")
-            doc = pathfile.PathDoc(waypoints=path, scenario=scenario or sc.name,
-                                   planner=f"import:{name}", status="exact")
-            _write(out, pathfile.dumps(doc))
+        _write_path(file, out, scenario or sc.name, path, name, "position items")
     if json:
         emit_json({"file": str(file), "format": name,
                    "home": {"lat": mission.home[0], "lon": mission.home[1],
@@ -329,7 +337,4 @@ def import_cmd(
         typer.echo(f"  {int(it.mission_type)}:{it.seq:3d} {command_name(it.command):<34} "
                    f"frame {int(it.frame):2d}  {it.x:.8f} {it.y:.8f} {it.z:9.2f}  "
                    f"p {it.param1:g} {it.param2:g} {it.param3:g} {it.param4:g}")
-    if path is not None:
-        typer.echo(f"path in {sc.name if sc else ''}: {len(path)} waypoints")
-        if out is not None:
-            typer.echo(f"wrote {out}")
+    _echo_path(sc, path, out)

@@ -179,7 +179,7 @@ class Telemetry:
         """MISSION_CURRENT in the operator's item indices (ArduPilot's home slot removed)."""
         off = self.conn.mission_seq_offset
         total = int(getattr(m, "total", 0))
-        return replace(mission, current=max(int(m.seq) - off, 0), total=max(total - off, 0) if total else 0)
+        return replace(mission, current=max(int(m.seq) - off, 0), total=max(total - off, 0))
 
     def update(self, m: Any) -> None:
         """Fold one message into :attr:`status` (pure apart from the listeners)."""
