@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import math
+import sys
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -12,29 +14,18 @@ from planners import geometry
 from planners.cost import cost, cost_dict
 from planners.scenario import (
     AltitudeBand,
-    Bounds,
     CostParams,
     Cylinder,
-    Home,
     MovingObstacle,
     Peak,
     PeakTerrain,
     Radar,
-    Scenario,
 )
 
-HOME = Home(lat=47.0, lon=8.0, alt=400.0)
+sys.path.insert(0, str(Path(__file__).parent))  # --import-mode=importlib: shared helpers
+from _tiny_scenarios import LINE, scen  # noqa: E402
+
 B = (0.1, 0.3, 0.3, 0.2, 0.1)
-
-
-def scen(**kw) -> Scenario:
-    base = dict(name="t", kind="obstacles", bounds=Bounds(x=(0, 100), y=(0, 100), z=(0, 50)),
-                start=(0, 0, 10), goal=(100, 0, 10), home=HOME)
-    base.update(kw)
-    return Scenario(**base)
-
-
-LINE = np.array([[0, 0, 10], [50, 0, 10], [100, 0, 10]], dtype=float)
 
 
 def test_straight_line_over_flat_ground():

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import math
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -13,7 +15,6 @@ from planners import geometry as g
 from planners.scenario import (
     Bounds,
     Cylinder,
-    Home,
     MovingObstacle,
     Peak,
     PeakTerrain,
@@ -22,14 +23,12 @@ from planners.scenario import (
 )
 from planners.terrain import GridTerrain
 
-HOME = Home(lat=47.0, lon=8.0, alt=400.0)
+sys.path.insert(0, str(Path(__file__).parent))  # --import-mode=importlib: shared helpers
+from _tiny_scenarios import scen  # noqa: E402
 
 
 def flat(**kw) -> Scenario:
-    base = dict(name="t", kind="obstacles", bounds=Bounds(x=(0, 100), y=(0, 100), z=(0, 50)),
-                start=(0, 0, 5), goal=(100, 100, 5), home=HOME)
-    base.update(kw)
-    return Scenario(**base)
+    return scen(**{"start": (0, 0, 5), "goal": (100, 100, 5), **kw})
 
 
 def peak_scenario(height=100.0, spread=20.0) -> Scenario:

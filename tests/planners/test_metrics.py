@@ -3,33 +3,23 @@
 from __future__ import annotations
 
 import math
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from planners.metrics import ahp_score, path_metrics
 from planners.scenario import (
-    Bounds,
     Cylinder,
-    Home,
     MovingObstacle,
     Peak,
     PeakTerrain,
     Radar,
-    Scenario,
 )
 
-HOME = Home(lat=47.0, lon=8.0, alt=400.0)
-
-
-def scen(**kw) -> Scenario:
-    base = dict(name="t", kind="obstacles", bounds=Bounds(x=(0, 100), y=(0, 100), z=(0, 50)),
-                start=(0, 0, 10), goal=(100, 0, 10), home=HOME)
-    base.update(kw)
-    return Scenario(**base)
-
-
-LINE = np.array([[0, 0, 10], [50, 0, 10], [100, 0, 10]], dtype=float)
+sys.path.insert(0, str(Path(__file__).parent))  # --import-mode=importlib: shared helpers
+from _tiny_scenarios import LINE, scen  # noqa: E402
 
 
 def test_line_past_a_cylinder():
