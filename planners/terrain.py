@@ -81,10 +81,9 @@ class PeakTerrain:
         if not self.peaks:
             return np.zeros(shape)
         ox, oy, m, a2max, offset = self._expanded
-        feats = np.empty((5, math.prod(shape)))
-        u, v = feats[1].reshape(shape), feats[3].reshape(shape)  # views, also for shape ()
-        np.subtract(x, ox, out=u)
-        np.subtract(y, oy, out=v)
+        feats = np.empty((5, math.prod(shape)))  # rows u^2, u, v^2, v, 1 over the points
+        np.subtract(x, ox, out=feats[1].reshape(shape))  # a view, also for shape ()
+        np.subtract(y, oy, out=feats[3].reshape(shape))
         u, v = feats[1], feats[3]
         np.multiply(u, u, out=feats[0])
         np.multiply(v, v, out=feats[2])
@@ -124,6 +123,33 @@ class PeakTerrain:
         if not self.peaks:
             return np.inf
         return float(min(min(p.spread) for p in self.peaks))
+
+
+def _bilinear(h: FloatArray, fc: FloatArray, fr: FloatArray
+              ) -> tuple[FloatArray, tuple[FloatArray, ...], NDArray[np.bool_]]:
+    """Bilinear heights of grid ``h`` (row = y) at fractional (column, row) indices,
+    clamped to the grid: ``(z, the four corner heights, non-finite index mask)``. Shared by
+    :class:`GridTerrain` and :class:`RasterTerrain`, which differ in what the edges and
+    nodata cells mean."""
+    nr, nc = h.shape
+    nonfinite = ~(np.isfinite(fc) & np.isfinite(fr))  # NaN/inf coordinates: the caller's NaN
+    cc = np.clip(np.where(nonfinite, 0.0, fc), 0.0, nc - 1.0)
+    cr = np.clip(np.where(nonfinite, 0.0, fr), 0.0, nr - 1.0)
+    j = np.minimum(np.floor(cc).astype(np.intp), nc - 2)
+    i = np.minimum(np.floor(cr).astype(np.intp), nr - 2)
+    tx = cc - j
+    ty = cr - i
+    corners = (h[i, j], h[i, j + 1], h[i + 1, j], h[i + 1, j + 1])
+    h00, h01, h10, h11 = corners
+    with np.errstate(invalid="ignore"):  # inf corners (nodata as obstacle) times 0
+        z = h00 * (1 - tx) * (1 - ty) + h01 * tx * (1 - ty) + h10 * (1 - tx) * ty + h11 * tx * ty
+    return z, corners, nonfinite
+
+
+def _off_grid(h: FloatArray, fc: FloatArray, fr: FloatArray) -> NDArray[np.bool_]:
+    """Fractional (column, row) indices outside ``h``'s cell centres."""
+    nr, nc = h.shape
+    return (fc < 0) | (fc > nc - 1) | (fr < 0) | (fr > nr - 1)
 
 
 @dataclass(frozen=True, kw_only=True, eq=False)
@@ -169,22 +195,11 @@ class GridTerrain:
     def height(self, x: ArrayLike, y: ArrayLike) -> FloatArray:
         x = np.asarray(x, dtype=float)
         y = np.asarray(y, dtype=float)
-        ny, nx = self.heights.shape
         fx = (x - self.x0) / self.dx
         fy = (y - self.y0) / self.dy
-        bad = ~(np.isfinite(fx) & np.isfinite(fy))  # NaN/inf coordinates: NaN height
-        cx = np.clip(np.where(bad, 0.0, fx), 0.0, nx - 1.0)
-        cy = np.clip(np.where(bad, 0.0, fy), 0.0, ny - 1.0)
-        j = np.minimum(np.floor(cx).astype(np.intp), nx - 2)
-        i = np.minimum(np.floor(cy).astype(np.intp), ny - 2)
-        tx = cx - j
-        ty = cy - i
-        h = self.heights
-        z = (h[i, j] * (1 - tx) * (1 - ty) + h[i, j + 1] * tx * (1 - ty)
-             + h[i + 1, j] * (1 - tx) * ty + h[i + 1, j + 1] * tx * ty)
+        z, _, bad = _bilinear(self.heights, fx, fy)
         if self.outside != "clamp":
-            out = (fx < 0) | (fx > nx - 1) | (fy < 0) | (fy > ny - 1)
-            z = np.where(out, float(self.outside), z)
+            z = np.where(_off_grid(self.heights, fx, fy), float(self.outside), z)
         return np.where(bad, np.nan, z) if np.any(bad) else z
 
     @property
@@ -260,26 +275,14 @@ class RasterTerrain:
 
     def height(self, x: ArrayLike, y: ArrayLike) -> FloatArray:
         fc, fr = self.cell_of(x, y)
-        nr, nc = self.heights.shape
-        nonfinite = ~(np.isfinite(fc) & np.isfinite(fr))  # NaN/inf coordinates: NaN height
-        cc = np.clip(np.where(nonfinite, 0.0, fc), 0.0, nc - 1.0)
-        cr = np.clip(np.where(nonfinite, 0.0, fr), 0.0, nr - 1.0)
-        j = np.minimum(np.floor(cc).astype(np.intp), nc - 2)
-        i = np.minimum(np.floor(cr).astype(np.intp), nr - 2)
-        tx = cc - j
-        ty = cr - i
-        h = self.heights
-        h00, h01, h10, h11 = h[i, j], h[i, j + 1], h[i + 1, j], h[i + 1, j + 1]
-        with np.errstate(invalid="ignore"):
-            z = h00 * (1 - tx) * (1 - ty) + h01 * tx * (1 - ty) + h10 * (1 - tx) * ty + h11 * tx * ty
+        z, corners, nonfinite = _bilinear(self.heights, fc, fr)
         # an infinite (nodata-as-obstacle) corner makes the whole cell an obstacle
-        bad = ~(np.isfinite(h00) & np.isfinite(h01) & np.isfinite(h10) & np.isfinite(h11))
+        bad = ~np.logical_and.reduce([np.isfinite(c) for c in corners])
         if np.any(bad):
             z = np.where(bad, np.inf, z)
         if self.outside != "clamp":
-            out = (fc < 0) | (fc > nc - 1) | (fr < 0) | (fr > nr - 1)
             fill = np.inf if self.outside == "obstacle" else float(self.outside)
-            z = np.where(out, fill, z)
+            z = np.where(_off_grid(self.heights, fc, fr), fill, z)
         return np.where(nonfinite, np.nan, z) if np.any(nonfinite) else z
 
     @property
