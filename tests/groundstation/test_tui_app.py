@@ -124,8 +124,22 @@ async def test_map1_plan_verify_export_upload_fly(tmp_path):
         assert scr.query_one(MapWidget).target is not None
         await pilot.press("r")
         await wait_until(pilot, lambda: app.session.status.mode == "RTL", what="RTL")
+        t_rtl = time.monotonic()
         await pilot.press("l")
-        await wait_until(pilot, lambda: app.session.status.mode == "LAND", what="LAND")
+
+        def state() -> str:
+            st = app.session.status
+            return (f"mode {st.mode}, armed {st.armed}, landed {st.landed}, {time.monotonic() - t_rtl:.1f} s"
+                    f" after RTL, errors {errors(app)}")
+
+        # The vehicle acknowledges LAND while still armed (RTL here lasts ~5 s at 20x), then
+        # touches down. The LAND mode itself can fall between two 1 Hz heartbeats when it
+        # is given late in RTL's own descent, so the test waits for the ACK and the landing.
+        await wait_until(pilot, lambda: "landing" in messages(app) or errors(app),
+                         what=lambda: f"LAND acknowledged ({state()})")
+        assert not errors(app), state()
+        await wait_until(pilot, lambda: app.session.status.landed == "on_ground",
+                         what=lambda: f"on the ground after LAND ({state()})")
         assert not errors(app), errors(app)
         emu = app.session.emulator
     assert not emu._thread, "the emulator stopped with the app"
