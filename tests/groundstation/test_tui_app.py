@@ -1,6 +1,7 @@
 """The terminal app driven by Textual's Pilot: plan, verify, export, connect, upload, fly.
 
-Small planning budgets and the built-in emulator at 20x speed keep the whole file fast.
+Small planning budgets and the built-in emulator at 10x speed keep the whole file fast;
+10x rather than 20x leaves the flight seconds between the keys the test presses.
 """
 
 from __future__ import annotations
@@ -47,7 +48,7 @@ async def type_into(pilot, selector: str, text: str) -> None:
 
 
 async def test_map1_plan_verify_export_upload_fly(tmp_path):
-    app = UavplanApp(["map1"], speedup=20, export_dir=str(tmp_path))
+    app = UavplanApp(["map1"], speedup=10, export_dir=str(tmp_path))
     async with app.run_test(size=SIZE) as pilot:
         scr = app.screen
         assert isinstance(scr, ScenarioScreen) and scr.scenario.name == "map1"
@@ -132,7 +133,7 @@ async def test_map1_plan_verify_export_upload_fly(tmp_path):
             return (f"mode {st.mode}, armed {st.armed}, landed {st.landed}, {time.monotonic() - t_rtl:.1f} s"
                     f" after RTL, errors {errors(app)}")
 
-        # The vehicle acknowledges LAND while still armed (RTL here lasts ~5 s at 20x), then
+        # The vehicle acknowledges LAND while still armed (RTL from item 4 lasts ~10 s at 10x), then
         # touches down. The LAND mode itself can fall between two 1 Hz heartbeats when it
         # is given late in RTL's own descent, so the test waits for the ACK and the landing.
         await wait_until(pilot, lambda: "landing" in messages(app) or errors(app),
