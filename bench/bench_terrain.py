@@ -68,7 +68,7 @@ def _floor(sc, batches: list[np.ndarray], spacing: float | None) -> float:
     return time.perf_counter() - t0
 
 
-def _figures(sc, params: TerrainPlannerParams, label: str, *, repeat: int) -> list[Row]:
+def _figures(sc, params: TerrainPlannerParams, label: str, *, repeat: int, targets: bool) -> list[Row]:
     spacing = leg_spacing(sc, params.samples_per_leg)
     batches = _recorded_batches(sc, params)
     # plan and floor alternate, best of each: the machine is shared and its load drifts
@@ -84,18 +84,24 @@ def _figures(sc, params: TerrainPlannerParams, label: str, *, repeat: int) -> li
     return [
         Row(bench=NAME, name=f"ahapso map1 50x300 plan [{label}]", value=t_plan, unit="s",
             baseline=t_floor, baseline_name=f"numpy floor: the plan's {t_floor_calls} swarm cost calls",
-            target="(a) ratio <= 2", note=f"{r.status}, cost {r.cost['total']:.1f}"),
+            target="(a) ratio <= 2" if targets else "", note=f"{r.status}, cost {r.cost['total']:.1f}"
+            + ("" if targets else "; reference, not a target")),
         Row(bench=NAME, name=f"per-particle / swarm [{label}]", value=t_pp, unit="s",
             baseline=t_plan, baseline_name="swarm-vectorized plan",
-            target="(b) ratio >= 20", note=f"same path: {same}"),
+            target="(b) ratio >= 20" if targets else "", note=f"same path: {same}"
+            + ("" if targets else "; reference, not a target")),
     ]
 
 
 def run() -> list[Row]:
     sc = load_scenario("map1")
     default = TerrainPlannerParams()
-    rows = [*_figures(sc, default, f"{default.samples_per_leg} samples/leg", repeat=3)]
-    rows += _figures(sc, dataclasses.replace(default, samples_per_leg=None), "dense cost default", repeat=1)
+    rows = [*_figures(sc, default, f"{default.samples_per_leg} samples/leg", repeat=3, targets=True)]
+    # reference: the cost's dense sampling (memory-bound; its time swings with the heap's
+    # state: glibc returns the freed temporaries to the system after a call and faults
+    # them in again on the next, ~1.8 s, or keeps them, ~0.95 s)
+    rows += _figures(sc, dataclasses.replace(default, samples_per_leg=None), "dense cost default", repeat=1,
+                     targets=False)
     t_plan = rows[0].value
     rows.append(Row(bench=NAME, name="ahapso map1 50x300 plan time", value=t_plan, unit="s",
                     target="well under 1 s", note=f"{rows[0].note}"))
