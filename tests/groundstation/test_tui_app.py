@@ -317,12 +317,60 @@ async def test_connect_url_uses_that_vehicle_and_shows_link_loss():
             await wait_until(pilot, lambda: app.session.connected, what="connect")
             assert app.session.emulator is None and app.session.url == url
             await wait_until(pilot, lambda: emu.status().gcs_seen, what="our heartbeat at the vehicle")
-            await pilot.pause(0.3)
-            assert dict(scr.query_one("#vehicle-panel").lines)["Link"] == f"OK  {url}"
+            await wait_until(pilot, lambda: dict(scr.query_one("#vehicle-panel").lines).get("Link") == f"OK  {url}",
+                             what=lambda: f"link OK shown ({dict(scr.query_one('#vehicle-panel').lines)})")
             emu.stop()
             await wait_until(pilot, lambda: dict(scr.query_one("#vehicle-panel").lines)["Link"].startswith("LOST"),
                              timeout_s=10, what="link lost shown")
             assert not errors(app)
+    finally:
+        emu.stop()
+
+
+async def test_upload_and_fly_on_an_ardupilot_vehicle(tmp_path):
+    """ArduPilot keeps its home at MISSION seq 0: through the app the operator's items keep
+    their numbers (upload verified, the takeoff not overwritten, progress counts our items)."""
+    from pymavlink.dialects.v20 import common as mavlink
+
+    from groundstation.tui import ops
+    from sitl.emulator import EmulatorThread
+    from sitl.emulator.config import config_for_scenario
+
+    sc = ops.load_scenario("map1")
+    emu = EmulatorThread(config_for_scenario(sc, autopilot="ardupilot", speedup=10.0), ["udpin:127.0.0.1:0"],
+                         scenario=sc, rng=np.random.default_rng(0)).start()
+    try:
+        url = f"udpout:127.0.0.1:{emu.addresses[0][1]}"
+        app = UavplanApp(["map1"], connect=url, export_dir=str(tmp_path))
+        async with app.run_test(size=SIZE) as pilot:
+            scr = app.screen
+            await type_into(pilot, "#pop", "20")
+            await type_into(pilot, "#iters", "15")
+            await pilot.press("p")
+            await wait_until(pilot, lambda: scr.results and scr.planning is None, what="plan")
+            await pilot.press("c")
+            await wait_until(pilot, lambda: app.session.connected, what="connect")
+            await pilot.press("u")
+            await wait_until(pilot, lambda: any("verified by read-back" in m for m in messages(app)) or errors(app),
+                             what="upload")
+            assert not errors(app), errors(app)
+            total = app.session.mission_total
+            stored = emu.emulator.missions.items()
+            assert len(stored) == total + 1  # the vehicle's home at 0, then ours
+            assert stored[1].command == mavlink.MAV_CMD_NAV_TAKEOFF
+            await pilot.press("s")
+            await wait_until(pilot, lambda: app.session.status.mission.current >= 3, timeout_s=90,
+                             what=lambda: f"mission item 3 ({app.session.status.mission}, errors {errors(app)})")
+            assert app.session.status.mission.total == total
+
+            def panel_counts_our_items() -> bool:
+                mission = dict(scr.query_one("#vehicle-panel").lines).get("Mission", "")
+                return mission.startswith("item ") and mission.split()[1].endswith(f"/{total}")
+
+            await wait_until(pilot, panel_counts_our_items,
+                             what=lambda: f"panel 'item k/{total}' ({dict(scr.query_one('#vehicle-panel').lines)})")
+            assert emu.status().mission_seq >= 4  # the vehicle's numbering: ours plus its home slot
+            assert not errors(app), errors(app)
     finally:
         emu.stop()
 
