@@ -45,14 +45,17 @@ class Objective:
         k = x.shape[0]
         if k == 0:  # an empty group (e.g. DBO's at a tiny population): nothing to evaluate
             return np.empty(0)
-        allowed = k if self.max_nfev is None else int(np.clip(self.max_nfev - self.nfev, 0, k))
-        f = np.full(k, np.inf)
+        allowed = k if self.max_nfev is None else max(0, min(self.max_nfev - self.nfev, k))
+        if allowed == k:  # fmin: a fresh array (the caller's stays untouched), NaN -> inf
+            f = np.fmin(self._evaluate(x), np.inf)
+        else:
+            f = np.full(k, np.inf)
+            if allowed:
+                f[:allowed] = np.fmin(self._evaluate(x[:allowed]), np.inf)
         if allowed:
-            f[:allowed] = self._evaluate(x[:allowed])
             self.nfev += allowed
             self.ncalls += 1
-        f[np.isnan(f)] = np.inf
-        i = int(np.argmin(f))
+        i = int(f.argmin())
         if self.best_x is None or f[i] < self.best_f:
             self.best_f = float(f[i])
             self.best_x = x[i].copy()

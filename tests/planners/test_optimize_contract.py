@@ -152,6 +152,20 @@ def test_infinite_and_nan_costs(method):
     assert np.all(dead.population <= UB)
 
 
+def test_the_objectives_own_array_is_not_changed():
+    """NaN becomes inf in the optimizer's copy; an array the objective keeps stays as it was."""
+    kept: list[np.ndarray] = []
+
+    def keeps(X):
+        f = np.where(X[:, 0] > 0, np.nan, np.sum(X ** 2, axis=1))
+        kept.append(f)
+        return f
+
+    r = _run("ahapso", keeps, iters=5)
+    assert np.isfinite(r.fun) and r.x[0] <= 0
+    assert any(np.isnan(f).any() for f in kept)
+
+
 @pytest.mark.parametrize("method", METHODS)
 def test_callback_sees_progress_and_can_stop(method):
     seen: list[OptimizeResult] = []
