@@ -22,10 +22,14 @@ from groundstation.cli.app import (
     UserError,
     app,
     bench_app,
+    check_bench_outputs,
     emit_json,
+    is_stdout,
     make_rng,
+    to_json,
     write_png,
 )
+from groundstation.fileio import atomic_write_text
 from groundstation.rerun_log.cli import RerunOpt, RerunSpawnOpt, check_path, recording
 from planners.scenario import Scenario
 
@@ -273,13 +277,24 @@ def bench_tracking_cmd(
     dt: Annotated[float, typer.Option("--dt", help="simulation step (s)")] = 0.01,
     runs: Annotated[int, typer.Option("--runs", min=1, help="disturbance draws averaged per path")] = 10,
     at_speed: Annotated[bool, typer.Option("--at-speed", help="no corner slow-down in the reference")] = False,
-    json: Annotated[bool, typer.Option("--json", help="JSON on stdout")] = False,
+    json: Annotated[Path | None, typer.Option(
+        "--json", help="write the tables as JSON to this file (- for stdout)")] = None,
 ) -> None:
-    """The paper's tracking tables: PID / LQR / ELQR on an FPAPF path (Env 1-3) and an AHAPSO path (Map 1)."""
+    """The paper's tracking tables: PID / LQR / ELQR on an FPAPF path (Env 1-3) and an AHAPSO path (Map 1).
+
+    ``--json OUT`` as for the other experiments: a file written atomically, or ``-`` for
+    the JSON on stdout and the tables on stderr.
+    """
     if not (math.isfinite(dt) and 0 < dt <= 0.5):
         raise UserError(f"--dt: expected a step in (0, 0.5] s, got {dt}")
+    check_bench_outputs(None, json)  # a bad --json path fails before minutes of simulation
     result = tracking_tables(seed, dt, runs=runs, at_speed=at_speed)
-    if json:
-        emit_json(result)
-    else:
-        typer.echo(format_tracking(result))
+    to_err = is_stdout(json)
+    typer.echo(format_tracking(result), err=to_err)
+    if to_err:
+        typer.echo(to_json(result))
+    elif json is not None:
+        try:
+            atomic_write_text(json, to_json(result) + "\n")
+        except OSError as e:
+            raise UserError(f"--json {json}: cannot write: {e.strerror or e}") from None

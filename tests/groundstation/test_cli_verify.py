@@ -113,6 +113,25 @@ def test_tracking_tables_fall_back_when_the_planner_is_missing():
     assert "NOPLANNER path" in text and "RMSE" in text and "fallback" in text
 
 
+def test_bench_tracking_json_file_or_stdout(tmp_path):
+    """``--json OUT`` as for the other experiments (``make experiments`` passes a file)."""
+    out = tmp_path / "tracking.json"
+    r = run_main("bench", "tracking", "--runs", "1", "--dt", "0.05", "--json", str(out))
+    assert r.returncode == 0, r.stderr
+    doc = json.loads(out.read_text())
+    assert doc["runs"] == 1 and set(doc["tables"]) == {"fpapf", "ahapso"}
+    assert "== FPAPF path ==" in r.stdout and "RMSE" in r.stdout
+    r = run_main("bench", "tracking", "--runs", "1", "--dt", "0.05", "--json", "-")
+    assert r.returncode == 0, r.stderr
+    def numbers(d):  # wall times aside, the same seed gives the same numbers
+        return {k: numbers(v) if isinstance(v, dict) else v for k, v in d.items() if k not in ("plan_s", "sim_s")}
+
+    assert numbers(json.loads(r.stdout)["tables"]) == numbers(doc["tables"])
+    assert "== FPAPF path ==" in r.stderr
+    r = run_main("bench", "tracking", "--json", str(tmp_path / "no" / "t.json"))
+    assert r.returncode == 2 and r.stderr.startswith("error: --json") and "Traceback" not in r.stderr
+
+
 @pytest.mark.slow
 def test_paper_ordering_elqr_lqr_pid_over_seeds():
     """The paper's claim, ELQR < LQR << PID in RMSE, on both tables over 20 draws each."""
