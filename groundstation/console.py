@@ -7,6 +7,21 @@ line and exit code 130 as Ctrl-C later (``groundstation.cli.app.main``), not a t
 from __future__ import annotations
 
 import sys
+import warnings
+
+#: numpy's floating-point RuntimeWarnings ("overflow encountered in multiply", ...).
+FLOAT_WARNINGS = r"(overflow|underflow|invalid value|divide by zero) encountered"
+
+
+def quiet_float_warnings() -> None:
+    """Silence numpy's floating-point warnings in the programs (CLI, TUI), not the library.
+
+    Absurd but well-formed input (a waypoint at 1e200 m, a peak 1e-200 m wide) makes numpy
+    warn on its way to the inf or NaN that the commands then report ("cost inf"); the
+    warnings only add multi-line stack noise to a one-line answer, and in the TUI they
+    would write over the screen. Library users and the tests still see them.
+    """
+    warnings.filterwarnings("ignore", message=FLOAT_WARNINGS, category=RuntimeWarning)
 
 
 def main() -> None:

@@ -76,6 +76,18 @@ def write_png(out: Path, data: bytes, what: str) -> None:
         raise UserError(f"{what} {out}: {e.strerror or e}") from None
 
 
+def seed_or_drawn(seed: int | None) -> int:
+    """``--seed`` as given, or for a run without one a seed drawn from fresh entropy, which
+    the command then uses, prints and records: every result can be repeated (``--seed N``)."""
+    if seed is None:
+        import secrets
+
+        return secrets.randbits(32)
+    if seed < 0:
+        raise UserError(f"--seed must be >= 0, got {seed}")
+    return seed
+
+
 def make_rng(seed: int | None) -> np.random.Generator:
     """The only place a seed becomes a Generator (library code takes ``rng``)."""
     if seed is not None and seed < 0:
@@ -115,6 +127,9 @@ def emit_json(obj: Any) -> None:
 def main() -> None:
     """Console entry point: run the app, turning expected errors into one line."""
     import groundstation.cli  # noqa: F401  (registers every command module)
+    from groundstation.console import quiet_float_warnings
+
+    quiet_float_warnings()
 
     try:
         from typer._click import exceptions as cx  # typer 0.29 vendors its click

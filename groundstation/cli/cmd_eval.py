@@ -93,6 +93,8 @@ def evaluate_cmd(
         typer.echo("cost    " + "  ".join(f"{k} {_fmt(v)}" for k, v in c.items()))
         keys = ("length", "min_clearance", "avg_clearance", "collision_free", "reaches_goal", "success")
         typer.echo("metrics " + "  ".join(f"{k} {_fmt(m[k])}" for k in keys))
+        if not m["in_bounds"]:
+            typer.echo("note: the path leaves the scenario's bounds")
         if out["stored_cost"] and not out["stored_cost_matches"]:
             diffs = ", ".join(f"{k} {_fmt(out['stored_cost'][k])} -> {_fmt(c[k])}"
                               for k in out["stored_cost_mismatch"])

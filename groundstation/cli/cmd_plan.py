@@ -28,6 +28,7 @@ from groundstation.cli.app import (
     emit_json,
     is_stdout,
     make_rng,
+    seed_or_drawn,
     to_json,
     write_png,
 )
@@ -129,15 +130,15 @@ def run_plan(sc: Scenario, planner: str, params: Any, rng: np.random.Generator,
 
 
 # ----------------------------------------------------------------------------- plan
-def result_summary(sc: Scenario, r: PlanResult) -> dict[str, Any]:
+def result_summary(sc: Scenario, r: PlanResult, seed: int | None = None) -> dict[str, Any]:
     return {
         "scenario": sc.name, "planner": r.planner, "status": r.status, "reason": r.reason,
         "cost": r.cost, "metrics": r.metrics, "waypoints": int(r.path.shape[0]),
-        "nfev": r.nfev, "nit": r.nit, "runtime_s": r.runtime_s, "path": r.path,
+        "nfev": r.nfev, "nit": r.nit, "runtime_s": r.runtime_s, "seed": seed, "path": r.path,
     }
 
 
-def summary_text(sc: Scenario, r: PlanResult) -> str:
+def summary_text(sc: Scenario, r: PlanResult, seed: int | None = None) -> str:
     c, m = r.cost, r.metrics
     terms = "  ".join(f"{k}={c[k]:.4g}" for k in ("f1", "f2", "f3", "f4", "f5", "total") if k in c)
     lines = [
@@ -145,7 +146,8 @@ def summary_text(sc: Scenario, r: PlanResult) -> str:
         f"  cost     {terms}",
         f"  length   {m.get('length', float('nan')):.1f} m   min clearance "
         f"{m.get('min_clearance', float('nan')):.2f} m   waypoints {r.path.shape[0]}",
-        f"  time     {r.runtime_s:.3f} s   ({r.nit} iterations, {r.nfev} evaluations)",
+        f"  time     {r.runtime_s:.3f} s   ({r.nit} iterations, {r.nfev} evaluations)"
+        + (f"   seed {seed}" if seed is not None else ""),
     ]
     return "\n".join(lines)
 
@@ -170,7 +172,8 @@ def write_path_file(out: Path, ref: str, r: PlanResult, seed: int | None) -> Non
 def plan_cmd(
     scenario: Annotated[str, typer.Argument(help="bundled scenario name or TOML file")],
     planner: Annotated[str, typer.Option("--planner", "-p", help="a registered planner (terrain: ahapso pso gwo dbo ssa clspso sapso; an unknown name lists all)")] = "ahapso",
-    seed: Annotated[int | None, typer.Option("--seed", help="random seed (default: fresh entropy)")] = None,
+    seed: Annotated[int | None, typer.Option(
+        "--seed", help="random seed (default: drawn from fresh entropy, printed and recorded)")] = None,
     pop: Annotated[int | None, typer.Option("--pop", help="population size (default 50)")] = None,
     iters: Annotated[int | None, typer.Option("--iters", help="iterations (default 300)")] = None,
     waypoints: Annotated[int | None, typer.Option("--waypoints", help="intermediate waypoints")] = None,
@@ -188,12 +191,14 @@ def plan_cmd(
     sc = load_or_fail(scenario)
     params = build_params(planner, pop=pop, iters=iters, waypoints=waypoints, encoding=encoding,
                           max_nfev=max_nfev)
+    seed = seed_or_drawn(seed)
+    rng = make_rng(seed)
     with recording(rerun, rerun_spawn, name=f"plan {planner} on {sc.name}") as rec:
         log = None
         if rec is not None:
             rec.log_scene(sc)
             log = rec.plan_logger(sc, planner, planner_params=params)
-        r = run_plan(sc, planner, params, make_rng(seed), callback=log)
+        r = run_plan(sc, planner, params, rng, callback=log)
         if rec is not None and log is not None:
             log.close()
             rec.log_result(sc, r)
@@ -206,9 +211,9 @@ def plan_cmd(
                                  title=f"{sc.name}: {planner}, cost {r.cost.get('total', math.nan):.4g}"),
                   "--plot")
     if json:
-        emit_json(result_summary(sc, r))
+        emit_json(result_summary(sc, r, seed))
     else:
-        typer.echo(summary_text(sc, r))
+        typer.echo(summary_text(sc, r, seed))
     if not r.success:
         raise JobFailed(f"{planner} found no valid path on {sc.name}: {r.reason}")
 

@@ -26,6 +26,7 @@ from groundstation.cli.app import (
     emit_json,
     is_stdout,
     make_rng,
+    seed_or_drawn,
     to_json,
     write_png,
 )
@@ -105,7 +106,8 @@ def verify_cmd(
     path_file: Annotated[Path, typer.Argument(help="path file (JSON, as written by 'uavplan plan --out')")],
     controller: Annotated[str, typer.Option("--controller", "-c", help="pid | lqr | elqr | all")] = "all",
     dt: Annotated[float, typer.Option("--dt", help="simulation step (s)")] = 0.02,
-    seed: Annotated[int | None, typer.Option("--seed", help="disturbance seed (default: fresh entropy)")] = None,
+    seed: Annotated[int | None, typer.Option(
+        "--seed", help="disturbance seed (default: drawn from fresh entropy and printed)")] = None,
     scenario: Annotated[str | None, typer.Option("--scenario", help="scenario (default: the one named in the file)")] = None,
     at_speed: Annotated[bool, typer.Option("--at-speed", help="no corner slow-down: keep the leg speed through turns")] = False,
     speed: Annotated[float | None, typer.Option("--speed", help="target horizontal speed m/s (default: cruise)")] = None,
@@ -137,6 +139,7 @@ def verify_cmd(
         traj = TrajectoryParams(speed_mps=speed, corner_slowdown=not at_speed)
     except ValueError as e:
         raise UserError(f"--speed: {e}") from None
+    seed = seed_or_drawn(seed)
     try:
         report = verify(sc, waypoints, controllers=ctrls, dt=dt, rng=make_rng(seed),
                         disturbance=Disturbance.calm() if calm else None, trajectory=traj)
@@ -148,9 +151,10 @@ def verify_cmd(
         if rec is not None:
             rec.log_verify(sc, report, waypoints)
     if json:
-        emit_json(report.to_dict())
+        emit_json({**report.to_dict(), "seed": seed})
     else:
         typer.echo(format_report(report))
+        typer.echo(f"seed {seed}")
     if not report.executable:
         # the controller that got furthest before breaking a limit says the most about the path
         far = max(((r.violation, r.controller) for r in report.results if r.violation is not None),

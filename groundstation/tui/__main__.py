@@ -30,8 +30,10 @@ def main(argv: list[str] | None = None) -> int:
     if not a.speedup > 0:
         print("error: --speedup must be > 0", file=sys.stderr)
         return 2
+    from groundstation.console import quiet_float_warnings
     from groundstation.tui.app import UavplanApp
 
+    quiet_float_warnings()
     tui = UavplanApp(a.refs, connect=a.connect, speedup=a.speedup, seed=a.seed)
     try:
         tui.run()

@@ -85,3 +85,16 @@ def test_ahp_default_and_matrix():
     r = runner.invoke(app, ["ahp", "--matrix", "1,3;1/3,1"])
     assert r.exit_code == 0 and "0.750" in r.output and "0.250" in r.output
     assert "CR" in runner.invoke(app, ["ahp"]).output
+
+
+def test_absurd_numbers_give_inf_not_numpy_warnings(tmp_path):
+    """A waypoint at 1e200 m: the cost is inf and the answer stays clean (numpy's overflow
+    warnings are silenced in the programs); that the path leaves the bounds is said."""
+    import subprocess
+
+    f = tmp_path / "huge.json"
+    f.write_text(dumps({"scenario": "env1", "waypoints": [[8, 12, 10], [1e200, 1e200, 15], [185, 125, 15]]}))
+    r = subprocess.run([sys.executable, "-c", "from groundstation.cli.app import main; main()",
+                        "evaluate", "env1", str(f)], capture_output=True, text=True)
+    assert r.returncode == 0 and r.stderr == "", r.stderr
+    assert "total inf" in r.stdout and "leaves the scenario's bounds" in r.stdout

@@ -209,3 +209,17 @@ def test_ctrl_c_while_the_cli_imports_is_one_line_too():
             "main()\n")
     r = subprocess.run([sys.executable, "-c", code, "--help"], capture_output=True, text=True, timeout=60)
     assert r.returncode == 130 and r.stderr == "interrupted\n", r.stderr
+
+
+def test_a_run_without_seed_draws_one_prints_and_records_it(tmp_path):
+    """Every result can be repeated: without --seed the drawn seed is shown and kept."""
+    a, b = tmp_path / "a.json", tmp_path / "b.json"
+    code, out = invoke(["plan", "map1", "--iters", "5", "--pop", "10", "--out", str(a)])
+    assert code == 0, out
+    seed = pathfile.loads(a.read_text()).seed
+    assert isinstance(seed, int) and seed >= 0 and f"seed {seed}" in out
+    code, out = invoke(["plan", "map1", "--iters", "5", "--pop", "10", "--seed", str(seed), "--out", str(b)])
+    assert code == 0, out
+    assert np.array_equal(pathfile.loads(a.read_text()).waypoints, pathfile.loads(b.read_text()).waypoints)
+    code, out = invoke(["plan", "map1", "--iters", "5", "--pop", "10", "--json"])
+    assert code == 0 and isinstance(json.loads(out)["seed"], int)

@@ -144,3 +144,15 @@ def test_paper_ordering_elqr_lqr_pid_over_seeds():
             assert r["elqr"] < r["lqr"] < 0.2 * r["pid"], (name, r)
             assert c["elqr"]["metrics"]["max_error_m"] < c["lqr"]["metrics"]["max_error_m"], name
             assert c["elqr"]["executable_runs"] == 20, name
+
+
+def test_verify_without_seed_prints_the_seed_that_repeats_it(files):
+    r = runner.invoke(app, ["verify", str(files[0]), "-c", "lqr", "--json"])
+    assert r.exit_code == 0, r.output
+    first = json.loads(r.output)
+    assert isinstance(first["seed"], int)
+    again = json.loads(runner.invoke(app, ["verify", str(files[0]), "-c", "lqr", "--json",
+                                           "--seed", str(first["seed"])]).output)
+    assert again == first
+    text = runner.invoke(app, ["verify", str(files[0]), "-c", "lqr", "--seed", "7"]).output
+    assert text.rstrip().endswith("seed 7")
