@@ -69,7 +69,7 @@ class PeakTerrain:
 
         The exponents of all peaks at all points come from one matrix product
         (:attr:`_expanded`, a BLAS call) instead of per-peak subtract/scale/square
-        passes: about 3x faster on a map1 swarm's samples. Expanding the square costs
+        passes: about 2x faster on a map1 swarm's samples. Expanding the square costs
         cancellation: the exponent's absolute error is about ``eps * s`` with
         ``s = a^2 (|u| + |cu|)^2``; when ``s`` exceeds ``EXPANSION_MAX_SCALE`` (a point
         hundreds of spreads from the peaks' centre, e.g. sharp peaks on a wide map) the

@@ -43,9 +43,25 @@ def fail(message: str, code: int = 2) -> NoReturn:
     raise typer.Exit(code)
 
 
-def is_stdout(path: Path | None) -> bool:
+def is_stdout(path: Path | str | None) -> bool:
     """``--json -``: the results go to stdout (and the human-readable table to stderr)."""
     return path is not None and str(path) == "-"
+
+
+def write_results(json: Path | str | None, doc: Any) -> None:
+    """An experiment's ``--json OUT``: ``-`` prints the JSON on stdout, a path is written
+    atomically (an unwritable one is bad input, one line), nothing without the option."""
+    from groundstation.fileio import atomic_write_text
+
+    if json is None:
+        return
+    if is_stdout(json):
+        emit_json(doc)
+        return
+    try:
+        atomic_write_text(json, to_json(doc) + "\n")
+    except OSError as e:
+        raise UserError(f"--json {json}: cannot write: {e.strerror or e}") from None
 
 
 def check_bench_outputs(plot: Path | None, json: Path | None) -> None:

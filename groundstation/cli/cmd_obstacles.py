@@ -26,7 +26,13 @@ from typing import Annotated, Any
 import numpy as np
 import typer
 
-from groundstation.cli.app import UserError, bench_app, check_bench_outputs, is_stdout, to_json
+from groundstation.cli.app import (
+    UserError,
+    bench_app,
+    check_bench_outputs,
+    is_stdout,
+    write_results,
+)
 from groundstation.cli.cmd_scenario import load_or_fail
 from groundstation.fileio import atomic_write_bytes, atomic_write_text
 from groundstation.rerun_log.cli import RerunOpt, RerunSpawnOpt, check_path, recording
@@ -286,9 +292,6 @@ def bench_obstacles_cmd(
                             "time_limit_s": time_limit, "executor": backend},
                "table": table, "wall_s": wall,
                "runs": {f"{s}/{p}": by[s, p] for s in snames for p in pnames}}
-        if to_err:
-            typer.echo(to_json(doc))
-        else:
-            _write(json, to_json(doc) + "\n")
+        write_results(json, doc)
     if errors:
         raise typer.Exit(1)

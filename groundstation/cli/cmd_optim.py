@@ -17,8 +17,8 @@ import numpy as np
 import typer
 
 from groundstation.batch import EXECUTORS, TaskResult, default_executor, run_tasks, spawn_seeds
-from groundstation.cli.app import JobFailed, UserError, bench_app, to_json
-from groundstation.fileio import atomic_write_bytes, atomic_write_text
+from groundstation.cli.app import JobFailed, UserError, bench_app, is_stdout, write_results
+from groundstation.fileio import atomic_write_bytes
 from planners.benchmarks import cec2017
 from planners.benchmarks.experiment import CecTask, iters_for_budget, parse_method, run_cec
 from planners.benchmarks.stats import friedman_ranks, friedman_test, wtl
@@ -256,13 +256,8 @@ def cec2017_cmd(
             raise UserError(f"--plot {plot}: {e.strerror or e}") from None
     curves = report.pop("_curves")
     del curves
-    if json == "-":
-        typer.echo(table, err=True)
-        typer.echo(to_json(report))
-    else:
-        typer.echo(table)
-        if json is not None:
-            atomic_write_text(json, to_json(report) + "\n")
+    typer.echo(table, err=is_stdout(json))
+    write_results(json, report)
     failed = report["_meta"]["failed_runs"]
     if failed:
         raise JobFailed(f"{failed} of {report['_meta']['tasks']} runs failed: "

@@ -29,8 +29,8 @@ from groundstation.cli.app import (
     is_stdout,
     make_rng,
     seed_or_drawn,
-    to_json,
     write_png,
+    write_results,
 )
 from groundstation.cli.cmd_scenario import load_or_fail
 from groundstation.fileio import atomic_write_text
@@ -374,10 +374,4 @@ def bench_terrain_cmd(
                "runs": {f"{s}/{p}": [{k: v for k, v in r.items() if k != "history"} for r in by[s, p]]
                         for s in snames for p in pnames},
                "errors": errors, "wall_s": wall}
-        if to_err:
-            emit_json(doc)
-        else:
-            try:
-                atomic_write_text(json, to_json(doc) + "\n")
-            except OSError as e:
-                raise UserError(f"--json {json}: {e.strerror or e}") from None
+        write_results(json, doc)

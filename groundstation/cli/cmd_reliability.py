@@ -14,8 +14,7 @@ from typing import Annotated
 
 import typer
 
-from groundstation.cli.app import bench_app, fail, to_json
-from groundstation.fileio import atomic_write_text
+from groundstation.cli.app import bench_app, check_bench_outputs, fail, is_stdout, write_results
 
 
 @bench_app.command("reliability")
@@ -43,8 +42,7 @@ def bench_reliability_cmd(
             fail(f"--settings: unknown setting {n!r}; choose from {', '.join(rel.SETTING_NAMES)}")
     if executor not in ("serial", "local", "dask"):
         fail(f"--executor: expected serial, local or dask, got {executor!r}")
-    if json is not None and str(json) != "-" and not (json.parent if str(json.parent) else Path(".")).is_dir():
-        fail(f"--json {json}: directory {json.parent} does not exist")
+    check_bench_outputs(None, json)
     cfg = rel.TrialConfig(items=items, scale=scale)
     tasks = rel.make_tasks(list(names), trials, seed, config=cfg)
     try:
@@ -60,15 +58,8 @@ def bench_reliability_cmd(
     rows = rel.summarize(trials_out, list(names))
     doc = {"settings": list(names), "trials_per_setting": trials, "items": items,
            "scale": scale, "seed": seed, "table": rows, "trials": trials_out}
-    if json is not None and str(json) == "-":
-        typer.echo(to_json(doc))
-    else:
-        typer.echo(rel.format_table(rows))
-        if json is not None:
-            try:
-                atomic_write_text(json, to_json(doc) + "\n")
-            except OSError as e:
-                fail(f"--json {json}: cannot write: {e.strerror or e}")
+    typer.echo(rel.format_table(rows), err=is_stdout(json))
+    write_results(json, doc)
     corrupted = sum(r["corrupted"] for r in rows)
     if corrupted:
         fail(f"{corrupted} corrupted mission(s) on the vehicle", 1)

@@ -27,10 +27,9 @@ from groundstation.cli.app import (
     is_stdout,
     make_rng,
     seed_or_drawn,
-    to_json,
     write_png,
+    write_results,
 )
-from groundstation.fileio import atomic_write_text
 from groundstation.rerun_log.cli import RerunOpt, RerunSpawnOpt, check_path, recording
 from planners.scenario import Scenario
 
@@ -293,12 +292,5 @@ def bench_tracking_cmd(
         raise UserError(f"--dt: expected a step in (0, 0.5] s, got {dt}")
     check_bench_outputs(None, json)  # a bad --json path fails before minutes of simulation
     result = tracking_tables(seed, dt, runs=runs, at_speed=at_speed)
-    to_err = is_stdout(json)
-    typer.echo(format_tracking(result), err=to_err)
-    if to_err:
-        typer.echo(to_json(result))
-    elif json is not None:
-        try:
-            atomic_write_text(json, to_json(result) + "\n")
-        except OSError as e:
-            raise UserError(f"--json {json}: cannot write: {e.strerror or e}") from None
+    typer.echo(format_tracking(result), err=is_stdout(json))
+    write_results(json, result)

@@ -15,6 +15,8 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
 from typing import Any
 
+from pymavlink.dialects.v20 import common as mavlink
+
 from groundstation.link.connection import Connection
 from groundstation.link.errors import (
     LinkLostError,
@@ -266,7 +268,8 @@ def _home_slot(items: Sequence[MissionItem]) -> MissionItem:
     home row."""
     first = next((it for it in items if it.frame in GLOBAL_FRAMES and (it.x or it.y)), None)
     x, y = (first.x, first.y) if first is not None else (0.0, 0.0)
-    return MissionItem(seq=0, command=16, frame=0, x=x, y=y, z=0.0)
+    return MissionItem(seq=0, command=mavlink.MAV_CMD_NAV_WAYPOINT, frame=mavlink.MAV_FRAME_GLOBAL,
+                       x=x, y=y, z=0.0)
 
 
 def _report(fsm: Transfer, progress: Progress) -> None:

@@ -60,6 +60,16 @@ def test_failures_are_results_not_crashes(tmp_path):
     assert meta == {} and set(stored) == {"a", "b", "c"}
 
 
+def interrupted_after(n: int, calls: list[str]):
+    """A job function that runs ``n`` jobs (their keys into ``calls``), then is interrupted."""
+    def fn(job):
+        if len(calls) == n:
+            raise KeyboardInterrupt
+        calls.append(job.key)
+        return draw(job)
+    return fn
+
+
 def test_interrupted_run_resumes_without_redoing_finished_runs(tmp_path):
     seeds = spawn_seeds(5, 6)
     jobs = [Job(f"j{i}", s) for i, s in enumerate(seeds)]
@@ -68,15 +78,8 @@ def test_interrupted_run_resumes_without_redoing_finished_runs(tmp_path):
     full = run_tasks(jobs, draw, progress=False)
 
     calls: list[str] = []
-
-    def interrupted(job):
-        if len(calls) == 3:
-            raise KeyboardInterrupt
-        calls.append(job.key)
-        return draw(job)
-
     with pytest.raises(KeyboardInterrupt):
-        run_tasks(jobs, interrupted, results_path=path, meta=meta, progress=False)
+        run_tasks(jobs, interrupted_after(3, calls), results_path=path, meta=meta, progress=False)
     assert calls == ["j0", "j1", "j2"]
     with open(path, "a") as f:  # a write torn by the interruption
         f.write('{"key": "j3", "ok": tr')
@@ -103,14 +106,8 @@ def test_a_fresh_run_does_not_discard_an_unfinished_journal(tmp_path):
     path = tmp_path / "runs.jsonl"
     meta = {"experiment": "draws"}
 
-    def stop_after_two(job, seen=[]):  # noqa: B006  (counts across calls)
-        if len(seen) == 2:
-            raise KeyboardInterrupt
-        seen.append(job.key)
-        return draw(job)
-
     with pytest.raises(KeyboardInterrupt):
-        run_tasks(jobs, stop_after_two, results_path=path, meta=meta, progress=False)
+        run_tasks(jobs, interrupted_after(2, []), results_path=path, meta=meta, progress=False)
     before = path.read_text()
     with pytest.raises(ValueError, match="holds 2 of 4 runs.*--resume"):
         run_tasks(jobs, draw, results_path=path, meta=meta, progress=False)
