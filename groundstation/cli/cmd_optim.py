@@ -248,6 +248,8 @@ def cec2017_cmd(
                                 reference=reference, alpha=alpha)
     except ValueError as e:  # e.g. a runs file written with other settings
         raise UserError(str(e)) from None
+    except OSError as e:  # the runs file cannot be written (read-only place, full disk)
+        raise UserError(f"{e.filename or runs_file}: cannot write: {e.strerror or e}") from None
     table = format_table(report)
     if plot is not None:
         try:

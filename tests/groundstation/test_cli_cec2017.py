@@ -82,6 +82,21 @@ def test_bad_input_one_line_exit_2():
     assert len(lines) == 1 and lines[0].startswith("error: ") and "F2" in lines[0]
 
 
+
+@pytest.mark.parametrize("runs_file", [None, "ok"])
+def test_unwritable_outputs_are_bad_input_not_an_internal_error(tmp_path, runs_file):
+    """/proc takes no new files, even for root: first the runs journal (OUT.runs.jsonl),
+    then, with the journal elsewhere, the report itself."""
+    args = ["bench", "cec2017", "--dim", "10", "--runs", "1", "--iters", "5", "--functions", "1",
+            "--methods", "pso", "--no-progress", "--json", "/proc/uavplan-test.json"]
+    if runs_file:
+        args += ["--runs-file", str(tmp_path / "runs.jsonl")]
+    p = subprocess.run([sys.executable, "-c", "from groundstation.cli.app import main; main()", *args],
+                       capture_output=True, text=True)
+    assert p.returncode == 2, p.stderr
+    lines = p.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: ") and "cannot write" in lines[0], p.stderr
+
 @pytest.mark.slow
 def test_reduced_paper_comparison_d10():
     """The issue's reduced run: D = 10, 10 runs, F1, F4, F5, F10, F16, F22, F26, 1000 iterations,
