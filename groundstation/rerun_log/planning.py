@@ -53,7 +53,8 @@ class PlanLogParams:
 class PlanLogger:
     """A planner ``callback`` that logs the run on the ``iteration`` timeline.
 
-    Understands the two callback forms of ``planners``: ``callback(OptimizeResult)``
+    Understands ``planners.plan``'s ``callback(PlanProgress)`` and the two native forms
+    it wraps: ``callback(OptimizeResult)``
     (optimizer planners: swarm sample, best path, best cost and terms) and
     ``callback(step, q)`` (potential-field rollouts: the position at each step). It
     never stops the run (returns None). Call :meth:`close` after the run to send what is
@@ -95,7 +96,13 @@ class PlanLogger:
 
     def __call__(self, *args: Any) -> None:
         self.calls += 1
-        if len(args) == 1 and hasattr(args[0], "population"):
+        if len(args) == 1 and hasattr(args[0], "step") and hasattr(args[0], "result"):
+            prog = args[0]  # planners.PlanProgress, what planners.plan's callback gets
+            if prog.result is not None:
+                self._optimizer(prog.result)
+            elif prog.position is not None:
+                self._step(int(prog.step) - 1, prog.position)
+        elif len(args) == 1 and hasattr(args[0], "population"):
             self._optimizer(args[0])
         elif len(args) == 2:
             self._step(int(args[0]), args[1])

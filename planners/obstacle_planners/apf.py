@@ -222,7 +222,7 @@ def plan_apf(scenario: Scenario, variant: str, *, params: APFParams | None = Non
 
 
 def _register(variant: str) -> None:
-    @register_planner(variant, kinds=("obstacles",))
+    @register_planner(variant, kinds=("obstacles",), progress="step")
     def _plan(scenario: Scenario, *, params: APFParams | None = None,
               rng: np.random.Generator, callback: Callable[..., Any] | None = None) -> PlanResult:
         return plan_apf(scenario, variant, params=params, rng=rng, callback=callback)

@@ -241,7 +241,7 @@ class _Stepper:
         return q  # no clear move: the stall test will report it
 
 
-@register_planner("fpapf", kinds=("obstacles",))
+@register_planner("fpapf", kinds=("obstacles",), progress="step")
 def plan_fpapf(scenario: Scenario, *, params: FPAPFParams | None = None,
                rng: np.random.Generator, callback: Callable[..., Any] | None = None,
                name: str = "fpapf") -> PlanResult:
@@ -265,7 +265,7 @@ def plan_fpapf(scenario: Scenario, *, params: FPAPFParams | None = None,
                   history=run.history, extra=extra)
 
 
-@register_planner("fpapf-raw", kinds=("obstacles",))
+@register_planner("fpapf-raw", kinds=("obstacles",), progress="step")
 def plan_fpapf_raw(scenario: Scenario, *, params: FPAPFParams | None = None,
                    rng: np.random.Generator, callback: Callable[..., Any] | None = None) -> PlanResult:
     """FPAPF's step path as the paper's method leaves it: no shortcutting."""

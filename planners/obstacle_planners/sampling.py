@@ -261,7 +261,7 @@ def plan_ompl(scenario: Scenario, which: str, *, params: OMPLParams | None = Non
 def _register(name: str, objective: str) -> None:
     reg = name if objective == "length" else f"{name}-clearance"
 
-    @register_planner(reg, kinds=("obstacles",))
+    @register_planner(reg, kinds=("obstacles",), progress=None)
     def _plan(scenario: Scenario, *, params: OMPLParams | None = None,
               rng: np.random.Generator, callback: Callable[..., Any] | None = None) -> PlanResult:
         p = replace(params or OMPLParams(), objective=objective)  # type: ignore[arg-type]

@@ -22,11 +22,11 @@ from planners import plan, planner_names
 from planners.geometry import leg_times, obstacle_clearance, sample_legs
 from planners.obstacle_planners import OMPLParams
 from planners.obstacle_planners.gwoapf import GWOAPFParams
-from planners.plan import _REGISTRY
+from planners.plan import planner_info
 
 # this planners (a terrain planner registered for both kinds has its own contract)
 OBSTACLE_PLANNERS = [n for n in planner_names("obstacles")
-                     if _REGISTRY[n].__module__.startswith("planners.obstacle_planners")]
+                     if planner_info(n).fn.__module__.startswith("planners.obstacle_planners")]
 
 
 def quick_params(name: str):
