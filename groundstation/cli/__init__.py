@@ -2,6 +2,7 @@
 
 from groundstation.cli import (  # noqa: F401  (side effect: register commands)
     cmd_app,
+    cmd_bench,
     cmd_demo,
     cmd_eval,
     cmd_missions,

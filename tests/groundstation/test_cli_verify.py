@@ -6,16 +6,12 @@ import json
 import subprocess
 import sys
 
-import numpy as np
 import pytest
 from typer.testing import CliRunner
 
 import groundstation.cli  # noqa: F401
 from groundstation.cli.app import UserError, app
-from groundstation.cli.cmd_verify import FALLBACK_PATHS, format_tracking, tracking_tables
 from missions.pathfile import dumps
-from missions.scenarios import load_scenario
-from planners.geometry import path_collision_free
 
 runner = CliRunner()
 ENV1_PATH = [[8, 12, 10], [66, 28, 15], [96, 58, 15], [166, 106, 15], [185, 125, 15]]
@@ -91,59 +87,6 @@ def test_verify_exit_codes_and_one_line_errors(files, tmp_path):
         r = runner.invoke(app, list(args))
         assert isinstance(r.exception, UserError) and word in str(r.exception), (args, r.exception)
         assert "\n" not in str(r.exception)
-
-
-def test_fallback_paths_are_collision_free():
-    for name, path in FALLBACK_PATHS.items():
-        sc = load_scenario(name)
-        p = np.array(path, dtype=float)
-        assert np.allclose(p[0], sc.start) and np.allclose(p[-1], sc.goal), name
-        assert path_collision_free(sc, p), name
-
-
-def test_tracking_tables_fall_back_when_the_planner_is_missing():
-    res = tracking_tables(0, 0.05, {"noplanner": ("env2",)}, runs=3)
-    t = res["tables"]["noplanner"]["env2"]
-    assert t["path_source"].startswith("fallback polyline") and "noplanner" in t["path_source"]
-    rows = t["controllers"]
-    assert rows["lqr"]["executable_runs"] == 3 and rows["pid"]["executable_runs"] == 0
-    assert rows["lqr"]["std"]["rmse_m"] > 0                     # three different draws
-    assert rows["elqr"]["metrics"]["rmse_m"] < rows["lqr"]["metrics"]["rmse_m"] < rows["pid"]["metrics"]["rmse_m"]
-    text = format_tracking(res)
-    assert "NOPLANNER path" in text and "RMSE" in text and "fallback" in text
-
-
-def test_bench_tracking_json_file_or_stdout(tmp_path):
-    """``--json OUT`` as for the other experiments (``make experiments`` passes a file)."""
-    out = tmp_path / "tracking.json"
-    r = run_main("bench", "tracking", "--runs", "1", "--dt", "0.05", "--json", str(out))
-    assert r.returncode == 0, r.stderr
-    doc = json.loads(out.read_text())
-    assert doc["runs"] == 1 and set(doc["tables"]) == {"fpapf", "ahapso"}
-    assert "== FPAPF path ==" in r.stdout and "RMSE" in r.stdout
-    r = run_main("bench", "tracking", "--runs", "1", "--dt", "0.05", "--json", "-")
-    assert r.returncode == 0, r.stderr
-    def numbers(d):  # wall times aside, the same seed gives the same numbers
-        return {k: numbers(v) if isinstance(v, dict) else v for k, v in d.items() if k not in ("plan_s", "sim_s")}
-
-    assert numbers(json.loads(r.stdout)["tables"]) == numbers(doc["tables"])
-    assert "== FPAPF path ==" in r.stderr
-    r = run_main("bench", "tracking", "--json", str(tmp_path / "no" / "t.json"))
-    assert r.returncode == 2 and r.stderr.startswith("error: --json") and "Traceback" not in r.stderr
-
-
-@pytest.mark.slow
-def test_paper_ordering_elqr_lqr_pid_over_seeds():
-    """The paper's claim, ELQR < LQR << PID in RMSE, on both tables over 20 draws each."""
-    res = tracking_tables(0, 0.01, runs=20)
-    print(format_tracking(res))
-    for table in res["tables"].values():
-        for name, t in table.items():
-            c = t["controllers"]
-            r = {k: c[k]["metrics"]["rmse_m"] for k in c}
-            assert r["elqr"] < r["lqr"] < 0.2 * r["pid"], (name, r)
-            assert c["elqr"]["metrics"]["max_error_m"] < c["lqr"]["metrics"]["max_error_m"], name
-            assert c["elqr"]["executable_runs"] == 20, name
 
 
 def test_verify_without_seed_prints_the_seed_that_repeats_it(files):

@@ -1,0 +1,124 @@
+"""``uavplan bench terrain`` and ``uavplan bench tracking``: options in, the experiment run
+(:mod:`groundstation.experiments`), its table printed and its files written.
+
+:func:`experiment_errors` is how every ``bench`` command turns the experiments' errors
+into the CLI's: bad input exit 2, a goal not reached exit 1.
+"""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Iterator
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from groundstation.cli.app import (
+    JobFailed,
+    UserError,
+    bench_app,
+    check_bench_outputs,
+    is_stdout,
+    write_png,
+    write_results,
+)
+from groundstation.experiments.errors import ExperimentFailed, ExperimentInputError
+from groundstation.experiments.terrain import PAPER_PLANNERS
+from groundstation.rerun_log.cli import RerunOpt, RerunSpawnOpt, check_path, recording
+
+
+@contextmanager
+def experiment_errors() -> Iterator[None]:
+    """ExperimentInputError -> UserError (exit 2), ExperimentFailed -> JobFailed (exit 1)."""
+    try:
+        yield
+    except ExperimentInputError as e:
+        raise UserError(str(e)) from None
+    except ExperimentFailed as e:
+        raise JobFailed(str(e)) from None
+
+
+def budget_of(iters: int, max_nfev: int | None):  # -> planners.benchmarks.budget.Budget
+    """``--iters`` / ``--max-nfev`` (or ``--budget``) as the one budget rule."""
+    from planners.benchmarks.budget import Budget
+
+    try:
+        return Budget(iters=iters, max_nfev=max_nfev)
+    except ValueError as e:
+        raise UserError(str(e)) from None
+
+
+# ----------------------------------------------------------------------------- bench terrain
+@bench_app.command("terrain")
+def bench_terrain_cmd(
+    scenarios: Annotated[str, typer.Option("--scenarios", help="comma-separated scenarios")] = "map1,map2",
+    planners: Annotated[str, typer.Option("--planners", help="comma-separated planners")] = ",".join(PAPER_PLANNERS),
+    runs: Annotated[int, typer.Option("--runs", min=1, help="independent runs per planner per map")] = 30,
+    pop: Annotated[int, typer.Option("--pop", min=2)] = 50,
+    iters: Annotated[int, typer.Option("--iters", min=1, help="equal iterations: iterations per run")] = 300,
+    waypoints: Annotated[int | None, typer.Option("--waypoints", min=1)] = None,
+    budget: Annotated[int | None, typer.Option("--budget", "--max-nfev", min=1, help="equal evaluations: evaluations per run "
+                                               "(iterations set per method to spend it; overrides --iters)")] = None,
+    encoding: Annotated[str | None, typer.Option("--encoding")] = None,
+    seed: Annotated[int, typer.Option("--seed")] = 0,
+    executor: Annotated[str | None, typer.Option("--executor", help="serial | local | dask (default: local when more than one core)")] = None,
+    workers: Annotated[int | None, typer.Option("--workers", min=1, help="local worker processes")] = None,
+    scheduler: Annotated[str | None, typer.Option("--scheduler", help="tcp://HOST:PORT for --executor dask")] = None,
+    json: Annotated[Path | None, typer.Option("--json", help="write the results as JSON to this file (- for stdout)")] = None,
+    plot: Annotated[Path | None, typer.Option("--plot", help="directory for convergence and path PNGs")] = None,
+    rerun: RerunOpt = None,
+    rerun_spawn: RerunSpawnOpt = False,
+) -> None:
+    """The paper's Map 1/2 table: worst/best/mean/std of final fitness per planner per map."""
+    from groundstation.cli.cmd_plan import build_params  # the lead moves it to planners.plan
+    from groundstation.experiments.common import names
+    from groundstation.experiments.terrain import TerrainSettings, run_terrain, terrain_pngs
+
+    check_path(rerun)
+    with experiment_errors():
+        settings = TerrainSettings(scenarios=names(scenarios, "--scenarios"), planners=names(planners, "--planners"),
+                                   runs=runs, pop=pop, budget=budget_of(iters, budget), waypoints=waypoints,
+                                   encoding=encoding, seed=seed)
+        report = run_terrain(settings, build_params, executor=executor, workers=workers, scheduler=scheduler,
+                             progress=sys.stderr.isatty(), check_outputs=lambda: check_bench_outputs(plot, json))
+    to_err = is_stdout(json)  # --json -: the JSON owns stdout
+    typer.echo(report.text(), err=to_err)
+    for err in report.errors:
+        typer.echo(f"warning: run {err}", err=True)
+    with recording(rerun, rerun_spawn, name=f"bench terrain {','.join(settings.scenarios)}") as rec:
+        if rec is not None:
+            for s in settings.scenarios:
+                rec.log_comparison(report.scenarios[s],
+                                   {p: (r["path"], f"(best of {runs}, fitness {r['fitness']:.4g})")
+                                    for p, r in report.best_runs(s).items()}, report.curves[s])
+    if plot is not None:
+        for name, png in terrain_pngs(report).items():
+            write_png(plot / name, png, "--plot")
+    write_results(json, report.to_dict())
+
+
+# ----------------------------------------------------------------------------- bench tracking
+@bench_app.command("tracking")
+def bench_tracking_cmd(
+    seed: Annotated[int, typer.Option("--seed", help="seed for planners and disturbances")] = 0,
+    dt: Annotated[float, typer.Option("--dt", help="simulation step (s)")] = 0.01,
+    runs: Annotated[int, typer.Option("--runs", min=1, help="disturbance draws averaged per path")] = 10,
+    at_speed: Annotated[bool, typer.Option("--at-speed", help="no corner slow-down in the reference")] = False,
+    json: Annotated[Path | None, typer.Option(
+        "--json", help="write the tables as JSON to this file (- for stdout)")] = None,
+) -> None:
+    """The paper's tracking tables: PID / LQR / ELQR on an FPAPF path (Env 1-3) and an AHAPSO path (Map 1).
+
+    ``--json OUT`` as for the other experiments: a file written atomically, or ``-`` for
+    the JSON on stdout and the tables on stderr.
+    """
+    from groundstation.experiments.tracking import check_dt, format_tracking, tracking_tables
+
+    with experiment_errors():
+        check_dt(dt)
+        check_bench_outputs(None, json)  # a bad --json path fails before minutes of simulation
+        result = tracking_tables(seed, dt, runs=runs, at_speed=at_speed)
+    typer.echo(format_tracking(result), err=is_stdout(json))
+    write_results(json, result)

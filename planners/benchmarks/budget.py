@@ -1,0 +1,80 @@
+"""One evaluation-budget rule for every experiment.
+
+Methods spend different numbers of objective evaluations per iteration (AHAPSO two to
+three swarms, PSO one), so a comparison is either at **equal iterations** (the paper's
+tables: every method gets ``iters``) or at **equal evaluations** (every method gets
+``max_nfev`` evaluations, initial swarm included, and its own ``max_iter``: the largest
+whose whole schedule fits, so the terms that depend on ``t / T`` -- inertia, AHAPSO's
+chaotic phase -- run their whole course). ``max_nfev`` is also handed to the optimizer
+as a hard cap.
+
+:class:`Budget` is the one place where the setting becomes a method's ``max_iter``; every
+experiment reports :meth:`Budget.to_dict` with its results.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Literal
+
+from planners.optimize import evals_per_iteration, method_names
+
+Setting = Literal["equal-iterations", "equal-evaluations"]
+
+
+def iters_for_budget(method: str, pop: int, max_nfev: int, params: Any = None) -> int:
+    """Largest ``T`` whose whole schedule (initial ``pop`` included) fits ``max_nfev``; at least 1.
+
+    Raises
+    ------
+    ValueError
+        ``method`` is not an optimizer method of :mod:`planners.optimize`.
+    """
+    if method not in method_names():
+        raise ValueError(f"{method!r} is not an optimizer method; an evaluation budget needs one")
+
+    def spent(T: int) -> float:
+        return pop + sum(evals_per_iteration(method, pop, t, T, params) for t in range(1, T + 1))
+
+    lo, hi = 1, max(1, max_nfev // pop)
+    while lo < hi:  # spent(T) grows with T
+        mid = (lo + hi + 1) // 2
+        lo, hi = (mid, hi) if spent(mid) <= max_nfev else (lo, mid - 1)
+    return lo
+
+
+@dataclass(frozen=True, kw_only=True)
+class Budget:
+    """Equal iterations (``max_nfev=None``: every method runs ``iters``) or equal
+    evaluations (every method gets ``max_nfev``; ``iters`` is then unused)."""
+
+    iters: int = 300  # the paper's T (Table "Algorithm Parameters")
+    max_nfev: int | None = None
+
+    def __post_init__(self) -> None:
+        if self.iters < 1:
+            raise ValueError(f"iterations must be >= 1, got {self.iters}")
+        if self.max_nfev is not None and self.max_nfev < 1:
+            raise ValueError(f"evaluation budget must be >= 1, got {self.max_nfev}")
+
+    @property
+    def setting(self) -> Setting:
+        return "equal-iterations" if self.max_nfev is None else "equal-evaluations"
+
+    def max_iter(self, method: str, pop: int, params: Any = None) -> int:
+        """The ``max_iter`` ``method`` with population ``pop`` gets under this budget."""
+        if self.max_nfev is None:
+            return self.iters
+        return iters_for_budget(method, pop, self.max_nfev, params)
+
+    def describe(self) -> str:
+        if self.max_nfev is None:
+            return f"equal iterations: {self.iters} per run"
+        return f"equal evaluations: {self.max_nfev} per run"
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"setting": self.setting, "iters": self.iters if self.max_nfev is None else None,
+                "max_nfev": self.max_nfev}
+
+
+__all__ = ["Budget", "Setting", "iters_for_budget"]
