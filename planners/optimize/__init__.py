@@ -11,9 +11,16 @@ Methods: ``pso``, ``ahapso``, ``gwo``, ``dbo``, ``ssa``, ``clspso``, ``sapso`` (
 :func:`method_names`); each has a frozen parameter dataclass whose defaults are the
 paper's table "Algorithm Parameters" (:func:`params_class`).
 
+Peers from other libraries, as thin adapters with the same interface, seeding and hard
+evaluation cap (:func:`is_adapter`): ``cmaes`` (pycma, :mod:`.cmaes`), ``de`` (SciPy's
+``differential_evolution``, :mod:`.scipy_de`) and, where pygmo installs, ``sade``,
+``de1220`` and ``pygmo-cmaes`` (pagmo's C++ algorithms, :mod:`.pygmo_adapters`). Their
+parameter dataclasses default to each library's own defaults.
+
 Every update step is vectorized over the swarm: the objective is called a fixed number of
 times per iteration whatever the population size (``tests/planners/test_optimize_contract.py``
-checks this, and that no method module contains a Python loop).
+checks this, and that no method module contains a Python loop). The exceptions are
+pagmo's ``sade`` and ``de1220``, which ask for one point at a time (:func:`is_batched`).
 """
 
 from __future__ import annotations
@@ -25,17 +32,28 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from planners.optimize import ahapso, clspso, dbo, gwo, pso, sapso, ssa
+from planners.optimize import ahapso, clspso, cmaes, dbo, gwo, pso, sapso, scipy_de, ssa
 from planners.optimize._core import Method, Objective, as_bounds
 from planners.optimize.ahapso import AHAPSOParams
 from planners.optimize.clspso import CLSPSOParams
+from planners.optimize.cmaes import CMAESParams
 from planners.optimize.dbo import DBOParams
 from planners.optimize.gwo import GWOParams
 from planners.optimize.pso import PSOParams
 from planners.optimize.sapso import SAPSOParams
+from planners.optimize.scipy_de import DEParams
 from planners.optimize.ssa import SSAParams
 
 _METHODS: dict[str, Method] = {m.METHOD.name: m.METHOD for m in (pso, ahapso, gwo, dbo, ssa, clspso, sapso)}
+# Peers from other libraries (thin adapters): pycma, SciPy, and pygmo where it installs
+# (wheels for Linux x86-64; without it the three pygmo methods are simply not offered).
+_METHODS.update({m.METHOD.name: m.METHOD for m in (cmaes, scipy_de)})
+try:
+    from planners.optimize import pygmo_adapters
+except ImportError:  # pragma: no cover - pygmo has no wheel for this platform
+    pygmo_adapters = None  # type: ignore[assignment]
+else:
+    _METHODS.update({m.name: m for m in pygmo_adapters.METHODS})
 
 
 @dataclass(frozen=True, kw_only=True, eq=False)
@@ -78,9 +96,19 @@ class OptimizeResult:
     info: dict[str, float] = field(default_factory=dict)
 
 
-def method_names() -> list[str]:
-    """Registered method names."""
-    return list(_METHODS)
+def method_names(*, adapters: bool = True) -> list[str]:
+    """Registered method names (``adapters=False``: only our own implementations)."""
+    return [name for name, m in _METHODS.items() if adapters or not m.adapter]
+
+
+def is_adapter(method: str) -> bool:
+    """True when ``method`` wraps another library's optimizer (see :class:`Method`)."""
+    return _spec(method).adapter
+
+
+def is_batched(method: str) -> bool:
+    """True when ``method`` evaluates whole populations in one objective call."""
+    return _spec(method).batched
 
 
 def params_class(method: str) -> type:
@@ -149,6 +177,9 @@ def minimize(fun: Callable[..., Any], bounds: ArrayLike | Any, *, method: str, p
         raise ValueError("max_nfev must be a positive integer or None")
     lb, ub = as_bounds(bounds)
     obj = Objective(fun, lb.size, vectorized=vectorized, max_nfev=max_nfev)
+    if spec.run is not None:
+        return _run_whole(spec, method, obj, lb, ub, int(pop_size), int(max_iter), rng, params, callback)
+    assert spec.init is not None and spec.step is not None
     state = spec.init(obj, lb, ub, int(pop_size), rng, params)
     history: list[float] = []
     message = f"max_iter ({max_iter}) reached"
@@ -161,10 +192,38 @@ def minimize(fun: Callable[..., Any], bounds: ArrayLike | Any, *, method: str, p
         if callback is not None and callback(_result(method, obj, state, history, "running")) is True:
             message = "stopped by callback"
             break
+        if getattr(state, "stop", ""):  # the library's own termination (e.g. pycma's tolfun)
+            message = state.stop
+            break
     else:
         if obj.exhausted:
             message = f"max_nfev ({max_nfev}) reached"
     return _result(method, obj, state, history, message)
+
+
+def _run_whole(spec: Method, method: str, obj: Objective, lb: NDArray[np.float64], ub: NDArray[np.float64],
+               pop_size: int, max_iter: int, rng: np.random.Generator, params: Any,
+               callback: Callable[[OptimizeResult], bool | None] | None) -> OptimizeResult:
+    """:func:`minimize` for a method that owns its loop: the same history, callback and
+    stopping rules, applied from the library's per-iteration hook."""
+    assert spec.run is not None
+    history: list[float] = []
+    why = [f"max_iter ({max_iter}) reached"]
+
+    def after_iteration(state: Any) -> bool:
+        history.append(obj.best_f)
+        if callback is not None and callback(_result(method, obj, state, history, "running")) is True:
+            why[0] = "stopped by callback"
+            return True
+        if obj.exhausted:
+            why[0] = f"max_nfev ({obj.max_nfev}) reached"
+            return True
+        return False
+
+    state, message = spec.run(obj, lb, ub, pop_size, max_iter, rng, params, after_iteration)
+    if obj.exhausted and why[0].startswith("max_iter"):
+        why[0] = f"max_nfev ({obj.max_nfev}) reached"
+    return _result(method, obj, state, history, message or why[0])
 
 
 def _result(method: str, obj: Objective, state: Any, history: list[float], message: str) -> OptimizeResult:
@@ -176,5 +235,6 @@ def _result(method: str, obj: Objective, state: Any, history: list[float], messa
         method=method, info=dict(state.info()))
 
 
-__all__ = ["AHAPSOParams", "CLSPSOParams", "DBOParams", "GWOParams", "OptimizeResult", "PSOParams",
-           "SAPSOParams", "SSAParams", "evals_per_iteration", "method_names", "minimize", "params_class"]
+__all__ = ["AHAPSOParams", "CLSPSOParams", "CMAESParams", "DBOParams", "DEParams", "GWOParams", "OptimizeResult",
+           "PSOParams", "SAPSOParams", "SSAParams", "evals_per_iteration", "is_adapter", "is_batched",
+           "method_names", "minimize", "params_class"]

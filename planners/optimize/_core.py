@@ -112,10 +112,23 @@ class Method:
 
     name: str
     params: type
-    init: Callable[..., Any]
-    step: Callable[..., Any]
+    init: Callable[..., Any] | None
+    step: Callable[..., Any] | None
     evals_per_iter: Callable[[int, Any, int, int], float]
     """Expected evaluations of iteration ``t`` of ``T`` for ``pop`` and params (documentation, bench)."""
+    run: Callable[..., Any] | None = None
+    """For a library that owns its iteration loop (SciPy's ``differential_evolution``):
+    ``run(obj, lb, ub, pop_size, max_iter, rng, params, after_iteration) -> (state, message)``
+    instead of ``init``/``step``. It calls ``after_iteration(state) -> bool`` once per
+    iteration and stops when that returns True; ``message`` is ``""`` when it ran all of
+    ``max_iter`` or was stopped, else the library's own reason to stop (convergence).
+    A ``step`` may likewise end a run early: a state whose ``stop`` attribute is a
+    non-empty string ends it with that message (pycma's termination criteria)."""
+    adapter: bool = False
+    """True for a thin wrapper around another library's optimizer (not our own code)."""
+    batched: bool = True
+    """True when the objective sees whole populations; False when the library asks for one
+    point at a time (pagmo's DE variants), so calls per iteration grow with the population."""
 
 
 T = TypeVar("T")

@@ -47,7 +47,10 @@ def _run(method, fun=None, *, seed=3, pop=12, iters=25, **kw):
 
 
 def test_registry_has_the_issue_methods():
-    assert set(METHODS) == {"pso", "ahapso", "gwo", "dbo", "ssa", "clspso", "sapso"}
+    ours = {"pso", "ahapso", "gwo", "dbo", "ssa", "clspso", "sapso"}
+    assert set(method_names(adapters=False)) == ours
+    assert set(METHODS) - ours >= {"cmaes", "de"}          # pycma, SciPy (pygmo's where it installs)
+    assert all(opt.is_adapter(m) != (m in ours) for m in METHODS)
 
 
 @pytest.mark.parametrize("method", METHODS)
@@ -99,7 +102,10 @@ def test_result_complete_and_consistent(method):
     for fld in dataclasses.fields(OptimizeResult):
         assert getattr(r, fld.name) is not None, fld.name
     assert r.x.shape == (4,) and r.population.shape == (12, 4) and r.population_fun.shape == (12,)
-    assert r.nit == 40 == r.history.size and r.success and "max_iter" in r.message
+    assert r.nit == r.history.size and r.success
+    # all iterations run, or (a library's adapter) the library's own convergence test ended it
+    assert (r.nit == 40 and "max_iter" in r.message) or (
+        opt.is_adapter(method) and r.nit < 40 and r.message.startswith(("scipy:", "cma:")))
     assert np.all(np.diff(r.history) <= 0)                     # best so far never worsens
     assert r.fun == r.history[-1] == pytest.approx(float(np.sum((r.x - SHIFT) ** 2)))
     assert r.method == method
@@ -111,11 +117,17 @@ def test_result_complete_and_consistent(method):
 @pytest.mark.parametrize("method", METHODS)
 def test_calls_per_iteration_do_not_grow_with_population(method):
     """No loop over particles: the objective sees whole groups, so the number of calls per
-    iteration is the same for 8 and 80 particles."""
+    iteration is the same for 8 and 80 particles. A method that says it is not batched
+    (pagmo's DE variants ask point by point) makes one call per point after the first
+    population, as documented."""
     small, big = Counting(), Counting()
     _run(method, small, pop=8, iters=10)
     _run(method, big, pop=80, iters=10)
-    assert small.calls == big.calls <= 1 + 10 * 4
+    if opt.is_batched(method):
+        assert small.calls == big.calls <= 1 + 10 * 4
+    else:
+        assert (small.calls, big.calls) == (1 + 10 * 8, 1 + 10 * 80)
+        assert all(p.shape[0] == 1 for p in big.points[1:])
 
 
 def _loops(tree: ast.AST) -> list[int]:
@@ -128,7 +140,8 @@ def test_no_python_loops_in_method_modules():
     (The iteration loop is in ``__init__``; ``_core`` holds the per-point adapter.)"""
     folder = Path(opt.__file__).parent
     modules = [p for p in folder.glob("*.py") if p.name not in ("__init__.py", "_core.py")]
-    assert {p.stem for p in modules} >= set(METHODS)
+    assert {p.stem for p in modules} >= set(method_names(adapters=False))
+    assert {p.stem for p in modules} >= {"cmaes", "scipy_de", "pygmo_adapters"}  # adapters too
     for p in modules:
         assert _loops(ast.parse(p.read_text())) == [], p.name
 
