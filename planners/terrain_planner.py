@@ -65,7 +65,7 @@ from planners.geometry import (
     terrain_clearance,
 )
 from planners.metrics import path_metrics
-from planners.optimize import minimize
+from planners.optimize import method_names, minimize
 from planners.plan import register_planner
 from planners.result import PlanResult
 from planners.scenario import Scenario
@@ -74,8 +74,9 @@ FloatArray = NDArray[np.float64]
 Encoding = Literal["spherical", "spherical-closed", "cartesian", "cartesian-agl"]
 ENCODINGS: tuple[str, ...] = ("spherical", "spherical-closed", "cartesian", "cartesian-agl")
 
-#: Optimizer methods that become planners of the same name.
-METHODS: tuple[str, ...] = ("ahapso", "pso", "gwo", "dbo", "ssa", "clspso", "sapso")
+#: Optimizer methods that become planners of the same name: every method of
+#: ``planners.optimize`` (the library adapters included), AHAPSO first.
+METHODS: tuple[str, ...] = ("ahapso", *(m for m in method_names() if m != "ahapso"))
 
 #: Floor of the spherical encoding's height above ground, as a fraction of the altitude range.
 AGL_FLOOR_FRACTION = 0.01

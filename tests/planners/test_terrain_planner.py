@@ -11,6 +11,7 @@ from missions.scenarios import load_scenario
 from planners import plan, planner_names
 from planners.cost import cost
 from planners.geometry import path_collision_free, segments_clear
+from planners.optimize import method_names
 from planners.scenario import AltitudeBand, Bounds, Home, Radar, Scenario
 from planners.terrain import Peak, PeakTerrain
 from planners.terrain_planner import (
@@ -77,7 +78,8 @@ def assert_honest(sc: Scenario, r) -> None:
 def test_every_optimizer_is_a_terrain_planner():
     names = planner_names("terrain")
     assert set(METHODS) <= set(names)
-    assert set(METHODS) == {"ahapso", "pso", "gwo", "dbo", "ssa", "clspso", "sapso"}
+    assert set(METHODS) == set(method_names()) >= {"ahapso", "pso", "gwo", "dbo", "ssa", "clspso", "sapso",
+                                                   "cmaes", "de"}
 
 
 def test_params_validate():
@@ -181,7 +183,9 @@ def test_every_planner_valid_or_honest_on_maps(maps, planner):
     for sc in maps.values():
         for seed in (0, 1):
             r = plan(sc, planner, params=SMALL, rng=np.random.default_rng(seed))
-            assert r.planner == planner and r.nit == SMALL.max_iter and r.history.size == r.nit
+            assert r.planner == planner and r.history.size == r.nit
+            # every iteration, or a library adapter's own convergence test ended the run
+            assert r.nit == SMALL.max_iter or r.extra["message"].startswith(("scipy:", "cma:"))
             assert_honest(sc, r)
             assert np.all(np.diff(r.history) <= 0)  # best-so-far
             exact += r.success
