@@ -11,7 +11,7 @@ from __future__ import annotations
 import asyncio
 import math
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Awaitable, Callable, Sequence
 from dataclasses import dataclass
 
 from groundstation.link.errors import CommandError, LinkError, LinkLostError, MissionError
@@ -29,7 +29,7 @@ class FlightReport:
 
     outcome: str  # "landed" | "stopped" | "timeout"
     message: str
-    upload: UploadReport
+    upload: UploadReport | None  # None: the mission was aboard already (fly(upload=False))
     duration_s: float
     max_item: int
     safe_mode: str = ""
@@ -57,7 +57,9 @@ def format_status(s: VehicleStatus, total: int) -> str:
 async def fly(vehicle: Vehicle, items: Sequence[MissionItem], *, verify: bool = True,
               on_status: StatusCallback | None = None, stop: asyncio.Event | None = None,
               safe_mode: str = "rtl", timeout_s: float | None = None,
-              upload_progress: Callable[[str, int, int], None] | None = None) -> FlightReport:
+              upload_progress: Callable[[str, int, int], None] | None = None,
+              upload: bool = True,
+              before_arm: Callable[[], Awaitable[None]] | None = None) -> FlightReport:
     """Upload ``items``, arm, start the mission and wait until the vehicle has landed.
 
     Parameters
@@ -66,6 +68,11 @@ async def fly(vehicle: Vehicle, items: Sequence[MissionItem], *, verify: bool = 
         ``rtl`` or ``hold``: what ``stop`` leaves the vehicle doing.
     timeout_s
         Give up waiting after this long (the vehicle keeps flying; outcome ``timeout``).
+    upload
+        False: ``items`` are aboard already (uploaded by the caller); they are not sent.
+    before_arm
+        Awaited right before arming: the pipeline's gate runs here, and raises to stop
+        the flight before the vehicle is armed.
 
     Raises
     ------
@@ -74,7 +81,8 @@ async def fly(vehicle: Vehicle, items: Sequence[MissionItem], *, verify: bool = 
     MissionError, CommandError
         Upload or a command failed.
     """
-    upload = await vehicle.mission.upload(items, verify=verify, progress=upload_progress)
+    upload_report = (await vehicle.mission.upload(items, verify=verify, progress=upload_progress)
+                     if upload else None)
     total = len(items)
     t0 = time.monotonic()
     changed = asyncio.Event()
@@ -103,9 +111,11 @@ async def fly(vehicle: Vehicle, items: Sequence[MissionItem], *, verify: bool = 
     stopper = asyncio.ensure_future(stop.wait()) if stop is not None else None
     try:
         if stop is not None and stop.is_set():  # Ctrl-C during the upload: do not take off
-            return FlightReport(outcome="stopped", upload=upload, max_item=-1, duration_s=0.0,
+            return FlightReport(outcome="stopped", upload=upload_report, max_item=-1, duration_s=0.0,
                                 safe_mode="not armed",
                                 message="stopped by operator before arming: vehicle not armed")
+        if before_arm is not None:
+            await before_arm()
         vehicle.telemetry.reset_progress()
         await vehicle.action.arm()
         t_armed = time.monotonic()
@@ -132,11 +142,11 @@ async def fly(vehicle: Vehicle, items: Sequence[MissionItem], *, verify: bool = 
                     f"{s.landed.replace('_', ' ')}, mode {s.mode or '?'}")
             if (fresh and airborne and not s.armed and s.landed in ("on_ground", "unknown")
                     and not await _restarted(vehicle, reboots)):
-                return FlightReport(outcome="landed", upload=upload, max_item=max_item,
+                return FlightReport(outcome="landed", upload=upload_report, max_item=max_item,
                                     duration_s=time.monotonic() - t0,
                                     message=f"landed and disarmed after {time.monotonic() - t0:.1f} s")
             if timeout_s is not None and time.monotonic() - t0 > timeout_s:
-                return FlightReport(outcome="timeout", upload=upload, max_item=max_item,
+                return FlightReport(outcome="timeout", upload=upload_report, max_item=max_item,
                                     duration_s=time.monotonic() - t0,
                                     message=f"still flying after {timeout_s:g} s")
             changed.clear()
@@ -156,7 +166,7 @@ async def fly(vehicle: Vehicle, items: Sequence[MissionItem], *, verify: bool = 
                     "(usually RTL)")
             if stopper is not None and stopper in done:
                 mode = await _make_safe(vehicle, safe_mode)
-                return FlightReport(outcome="stopped", upload=upload, max_item=max_item,
+                return FlightReport(outcome="stopped", upload=upload_report, max_item=max_item,
                                     duration_s=time.monotonic() - t0, safe_mode=mode,
                                     message=f"stopped by operator: vehicle left in {mode}")
     finally:
