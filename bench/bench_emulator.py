@@ -16,10 +16,11 @@ from pymavlink.dialects.v20 import ardupilotmega as mav
 
 import bench
 from missions.items import MissionItem
+from missions.mavlink import item_to_message
 from sitl.emulator.config import DEFAULT_HOME, EmulatorConfig
 from sitl.emulator.emulator import SIM_STEP_S
 from sitl.emulator.flight import KinematicModel, Vehicle
-from sitl.emulator.mission import MissionServer, item_int_msg
+from sitl.emulator.mission import MissionServer
 
 ENC = mav.MAVLink(None)
 
@@ -51,7 +52,7 @@ def _fly(model) -> tuple[float, float]:
 def _upload(n: int) -> float:
     items = [MissionItem(seq=i, command=16, x=DEFAULT_HOME.lat + 1e-6 * i, y=DEFAULT_HOME.lon,
                          z=10.0) for i in range(n)]
-    msgs = [item_int_msg(it, (1, 1)) for it in items]
+    msgs = [item_to_message(it, target=(1, 1)) for it in items]
     count = ENC.mission_count_encode(1, 1, n, 0)
     s = MissionServer()
     t0 = time.perf_counter()

@@ -1,8 +1,10 @@
 """MAVLink mission items as plain data (``MISSION_ITEM_INT`` fields).
 
 Numbers follow the MAVLink common dialect: commands (MAV_CMD), frames (MAV_FRAME),
-mission types (MAV_MISSION_TYPE). Latitude/longitude are kept in degrees as floats;
-``to_int``/``from_int`` give the ``degE7`` integers of ``MISSION_ITEM_INT``.
+mission types (MAV_MISSION_TYPE), valued from pymavlink's generated ``common`` dialect.
+Latitude/longitude are kept in degrees as floats; ``int_xy``/``from_int`` give the ``degE7``
+integers of ``MISSION_ITEM_INT``. The message codec and the rest of the MAVLink vocabulary
+that the link and the emulator share is :mod:`missions.mavlink`.
 """
 
 from __future__ import annotations
@@ -11,44 +13,67 @@ import math
 from dataclasses import dataclass, replace
 from enum import IntEnum
 
+from pymavlink.dialects.v20 import common as mavlink
+
 
 class Cmd(IntEnum):
-    NAV_WAYPOINT = 16
-    NAV_LOITER_UNLIM = 17
-    NAV_RETURN_TO_LAUNCH = 20
-    NAV_LAND = 21
-    NAV_TAKEOFF = 22
-    DO_CHANGE_SPEED = 178
-    NAV_FENCE_POLYGON_VERTEX_INCLUSION = 5001
-    NAV_FENCE_POLYGON_VERTEX_EXCLUSION = 5002
-    NAV_FENCE_CIRCLE_INCLUSION = 5003
-    NAV_FENCE_CIRCLE_EXCLUSION = 5004
-    NAV_RALLY_POINT = 5100
+    """The MAV_CMD numbers our missions use (pymavlink's common dialect)."""
+
+    NAV_WAYPOINT = mavlink.MAV_CMD_NAV_WAYPOINT
+    NAV_LOITER_UNLIM = mavlink.MAV_CMD_NAV_LOITER_UNLIM
+    NAV_RETURN_TO_LAUNCH = mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH
+    NAV_LAND = mavlink.MAV_CMD_NAV_LAND
+    NAV_TAKEOFF = mavlink.MAV_CMD_NAV_TAKEOFF
+    DO_CHANGE_SPEED = mavlink.MAV_CMD_DO_CHANGE_SPEED
+    NAV_FENCE_POLYGON_VERTEX_INCLUSION = mavlink.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION
+    NAV_FENCE_POLYGON_VERTEX_EXCLUSION = mavlink.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_EXCLUSION
+    NAV_FENCE_CIRCLE_INCLUSION = mavlink.MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION
+    NAV_FENCE_CIRCLE_EXCLUSION = mavlink.MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION
+    NAV_RALLY_POINT = mavlink.MAV_CMD_NAV_RALLY_POINT
 
 
 class Frame(IntEnum):
-    GLOBAL = 0  # AMSL altitude
-    LOCAL_NED = 1
-    MISSION = 2
-    GLOBAL_RELATIVE_ALT = 3
-    GLOBAL_INT = 5
-    GLOBAL_RELATIVE_ALT_INT = 6
-    GLOBAL_TERRAIN_ALT = 10
-    GLOBAL_TERRAIN_ALT_INT = 11
+    """MAV_FRAME numbers of mission items."""
+
+    GLOBAL = mavlink.MAV_FRAME_GLOBAL  # AMSL altitude
+    LOCAL_NED = mavlink.MAV_FRAME_LOCAL_NED
+    MISSION = mavlink.MAV_FRAME_MISSION
+    GLOBAL_RELATIVE_ALT = mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT
+    GLOBAL_INT = mavlink.MAV_FRAME_GLOBAL_INT
+    GLOBAL_RELATIVE_ALT_INT = mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT
+    GLOBAL_TERRAIN_ALT = mavlink.MAV_FRAME_GLOBAL_TERRAIN_ALT
+    GLOBAL_TERRAIN_ALT_INT = mavlink.MAV_FRAME_GLOBAL_TERRAIN_ALT_INT
 
 
 class MissionType(IntEnum):
-    MISSION = 0
-    FENCE = 1
-    RALLY = 2
+    """MAV_MISSION_TYPE: the three lists a vehicle stores."""
+
+    MISSION = mavlink.MAV_MISSION_TYPE_MISSION
+    FENCE = mavlink.MAV_MISSION_TYPE_FENCE
+    RALLY = mavlink.MAV_MISSION_TYPE_RALLY
 
 
 #: Frames whose x/y are latitude/longitude.
-GLOBAL_FRAMES = frozenset({0, 3, 5, 6, 10, 11})
+GLOBAL_FRAMES = frozenset({Frame.GLOBAL, Frame.GLOBAL_RELATIVE_ALT, Frame.GLOBAL_INT,
+                           Frame.GLOBAL_RELATIVE_ALT_INT, Frame.GLOBAL_TERRAIN_ALT,
+                           Frame.GLOBAL_TERRAIN_ALT_INT})
+#: Items of a FENCE list and of a RALLY list.
+FENCE_COMMANDS = frozenset({Cmd.NAV_FENCE_POLYGON_VERTEX_INCLUSION,
+                            Cmd.NAV_FENCE_POLYGON_VERTEX_EXCLUSION,
+                            Cmd.NAV_FENCE_CIRCLE_INCLUSION, Cmd.NAV_FENCE_CIRCLE_EXCLUSION})
+RALLY_COMMANDS = frozenset({Cmd.NAV_RALLY_POINT})
+
+#: MISSION_ITEM_INT x/y: degrees * 1e7 (degE7) in global frames, metres * 1e4 in local ones.
+DEG_E7 = 1e7
+LOCAL_E4 = 1e4
 
 #: Largest finite 32-bit float (MISSION_ITEM_INT params and z are ``float``).
 FLOAT32_MAX = 3.4028234663852886e38
 _INT32_MAX = 2**31 - 1
+
+
+def _xy_scale(frame: int) -> float:
+    return DEG_E7 if frame in GLOBAL_FRAMES else LOCAL_E4
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -75,14 +100,14 @@ class MissionItem:
     # -- MISSION_ITEM_INT encoding ---------------------------------------------------
     def int_xy(self) -> tuple[int, int]:
         """x, y as sent in MISSION_ITEM_INT (degE7 for global frames, else metres*1e4)."""
-        scale = 1e7 if self.frame in GLOBAL_FRAMES else 1e4
+        scale = _xy_scale(self.frame)
         return int(round(self.x * scale)), int(round(self.y * scale))
 
     @classmethod
     def from_int(cls, *, seq: int, command: int, frame: int, current: int, autocontinue: int,
                  param1: float, param2: float, param3: float, param4: float, x: int, y: int,
                  z: float, mission_type: int = 0) -> MissionItem:
-        scale = 1e7 if frame in GLOBAL_FRAMES else 1e4
+        scale = _xy_scale(frame)
         return cls(seq=seq, command=command, frame=frame, current=current,
                    autocontinue=autocontinue, param1=param1, param2=param2, param3=param3,
                    param4=param4, x=x / scale, y=y / scale, z=z, mission_type=mission_type)
@@ -123,7 +148,7 @@ def wire_problem(item: MissionItem) -> str | None:
         if not (math.isnan(v) or abs(v) <= FLOAT32_MAX):
             return f"{name} {v} does not fit a 32-bit float"
     glob = item.frame in GLOBAL_FRAMES
-    scale = 1e7 if glob else 1e4
+    scale = _xy_scale(item.frame)
     for name, lim in (("x", 90.0), ("y", 180.0)):
         v = getattr(item, name)
         if not math.isfinite(v):

@@ -20,40 +20,7 @@ from groundstation.link.errors import (
     LinkLostError,
     command_error,
 )
-
-# PX4 custom modes (px4_custom_mode.h): (main, sub); ArduCopter mode numbers.
-_PX4_MODES = {"manual": (3, 0), "posctl": (3, 0), "takeoff": (4, 2), "hold": (4, 3),
-              "loiter": (4, 3), "mission": (4, 4), "auto": (4, 4), "rtl": (4, 5), "land": (4, 6)}
-_APM_MODES = {"stabilize": 0, "manual": 0, "auto": 3, "mission": 3, "guided": 4, "takeoff": 4,
-              "loiter": 5, "hold": 5, "rtl": 6, "land": 9}
-_PX4_NAMES = {(3, 0): "POSCTL", (4, 1): "READY", (4, 2): "TAKEOFF", (4, 3): "HOLD",
-              (4, 4): "MISSION", (4, 5): "RTL", (4, 6): "LAND", (1, 0): "MANUAL", (2, 0): "ALTCTL",
-              (6, 0): "OFFBOARD", (7, 0): "STABILIZED"}
-_APM_NAMES = {0: "STABILIZE", 2: "ALT_HOLD", 3: "AUTO", 4: "GUIDED", 5: "LOITER", 6: "RTL",
-              9: "LAND", 16: "POSHOLD"}
-MODE_NAMES = tuple(sorted(set(_PX4_MODES) | set(_APM_MODES)))
-
-
-def mode_name(autopilot: int, custom_mode: int) -> str:
-    """Readable flight mode from HEARTBEAT ``custom_mode`` (PX4 layout unless ArduPilot)."""
-    if autopilot == mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA:
-        return _APM_NAMES.get(custom_mode, f"MODE{custom_mode}")
-    main, sub = (custom_mode >> 16) & 0xFF, (custom_mode >> 24) & 0xFF
-    return _PX4_NAMES.get((main, sub)) or _PX4_NAMES.get((main, 0)) or f"MODE{main}.{sub}"
-
-
-def set_mode_params(autopilot: int, mode: str) -> tuple[float, float, float]:
-    """DO_SET_MODE param1..3 for a mode name (``hold``, ``mission``, ``rtl``, ...)."""
-    key = mode.lower()
-    flag = float(mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED)
-    if autopilot == mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA:
-        if key not in _APM_MODES:
-            raise ValueError(f"unknown mode {mode!r} for ArduPilot (one of {', '.join(sorted(_APM_MODES))})")
-        return flag, float(_APM_MODES[key]), 0.0
-    if key not in _PX4_MODES:
-        raise ValueError(f"unknown mode {mode!r} (one of {', '.join(sorted(_PX4_MODES))})")
-    main, sub = _PX4_MODES[key]
-    return flag, float(main), float(sub)
+from missions.mavlink import FORCE_DISARM, is_ardupilot, set_mode_params
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -123,7 +90,7 @@ class CommandClient:
         await self.long(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1)
 
     async def disarm(self, *, force: bool = False) -> None:
-        await self.long(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0, 21196 if force else 0)
+        await self.long(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0, FORCE_DISARM if force else 0)
 
     async def takeoff(self, alt_m: float, *, home_amsl_m: float | None = None) -> None:
         """Take off to ``alt_m`` above home (NAV_TAKEOFF; lat/lon NaN = here).
@@ -133,7 +100,7 @@ class CommandClient:
         """
         nan = float("nan")
         v = self.conn.vehicle
-        if v is not None and v.autopilot == mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA:
+        if v is not None and is_ardupilot(v.autopilot):
             p7 = alt_m
         else:
             p7 = home_amsl_m + alt_m if home_amsl_m is not None else nan

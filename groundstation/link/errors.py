@@ -9,6 +9,8 @@ from __future__ import annotations
 
 from pymavlink.dialects.v20 import common as mavlink
 
+from missions.mavlink import describe, enum_name
+
 
 class LinkError(Exception):
     """Anything that went wrong on the MAVLink link."""
@@ -59,12 +61,8 @@ class MissionAckError(MissionError):
 
 
 def describe_mission_result(code: int) -> str:
-    """``MAV_MISSION_NO_SPACE (4): Mission items exceed storage space.``"""
-    entry = mavlink.enums["MAV_MISSION_RESULT"].get(code)
-    if entry is None or entry.name.endswith("ENUM_END"):
-        return f"unknown MAV_MISSION_RESULT {code}"
-    text = entry.description.strip().rstrip(".")
-    return f"{entry.name} ({code}): {text}"
+    """``MAV_MISSION_NO_SPACE (4): Mission items exceed storage space``."""
+    return describe("MAV_MISSION_RESULT", code)
 
 
 class MissionGenericError(MissionAckError):
@@ -140,16 +138,12 @@ class CommandError(LinkError):
         if self.code is None:
             msg = f"{name}: no COMMAND_ACK from the vehicle{detail}"
         else:
-            entry = mavlink.enums["MAV_RESULT"].get(self.code)
-            what = (f"{entry.name} ({self.code}): {entry.description.strip().rstrip('.')}"
-                    if entry is not None else f"unknown MAV_RESULT {self.code}")
-            msg = f"{name} refused: {what}{detail}"
+            msg = f"{name} refused: {describe('MAV_RESULT', self.code)}{detail}"
         super().__init__(msg)
 
 
 def command_name(command: int) -> str:
-    entry = mavlink.enums["MAV_CMD"].get(command)
-    return entry.name if entry is not None else f"MAV_CMD {command}"
+    return enum_name("MAV_CMD", command) or f"MAV_CMD {command}"
 
 
 class CommandTimeoutError(CommandError):

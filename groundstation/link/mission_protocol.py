@@ -22,6 +22,7 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from groundstation.link.errors import MissionError, MissionTimeoutError, mission_ack_error
 from missions.items import MissionItem, MissionType
+from missions.mavlink import item_to_message, message_to_item
 
 #: A pymavlink message object; its fields depend on its type, so it is typed loosely.
 Message: TypeAlias = Any
@@ -64,29 +65,6 @@ class MissionTimeouts:
         """The same protocol with every timeout multiplied by ``factor`` (tests, speedup)."""
         return MissionTimeouts(protocol_s=self.protocol_s * factor, item_s=self.item_s * factor,
                                retries=self.retries, window=self.window)
-
-
-def item_to_message(item: MissionItem, seq: int, mission_type: int, target: tuple[int, int]) -> Message:
-    """MISSION_ITEM_INT for ``item`` as element ``seq`` of a ``mission_type`` list."""
-    x, y = item.int_xy()
-    return mavlink.MAVLink_mission_item_int_message(
-        target[0], target[1], seq, int(item.frame), int(item.command), int(item.current),
-        int(item.autocontinue), item.param1, item.param2, item.param3, item.param4, x, y,
-        item.z, mission_type)
-
-
-def message_to_item(msg: Any) -> MissionItem:
-    """A MissionItem from MISSION_ITEM_INT (or the float MISSION_ITEM some vehicles send)."""
-    if msg.get_type() == "MISSION_ITEM_INT":
-        return MissionItem.from_int(
-            seq=msg.seq, command=msg.command, frame=msg.frame, current=msg.current,
-            autocontinue=msg.autocontinue, param1=msg.param1, param2=msg.param2,
-            param3=msg.param3, param4=msg.param4, x=msg.x, y=msg.y, z=msg.z,
-            mission_type=msg.mission_type)
-    return MissionItem(seq=msg.seq, command=msg.command, frame=msg.frame, current=msg.current,
-                       autocontinue=msg.autocontinue, param1=msg.param1, param2=msg.param2,
-                       param3=msg.param3, param4=msg.param4, x=msg.x, y=msg.y, z=msg.z,
-                       mission_type=msg.mission_type)
 
 
 def type_name(mission_type: int) -> str:
@@ -143,7 +121,8 @@ class Upload(Transfer):
     def __init__(self, items: Sequence[MissionItem], *, mission_type: int = MissionType.MISSION,
                  target: tuple[int, int] = (1, 1), timeouts: MissionTimeouts = MissionTimeouts()) -> None:
         super().__init__(mission_type=mission_type, target=target, timeouts=timeouts)
-        self.messages = [item_to_message(it, i, self.mission_type, target) for i, it in enumerate(items)]
+        self.messages = [item_to_message(it, target=target, seq=i, mission_type=self.mission_type)
+                         for i, it in enumerate(items)]
         self.count = len(self.messages)
         self.state = "idle"
         self.attempts = 0

@@ -19,10 +19,8 @@ from typing import Any
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from groundstation.link.command import mode_name
 from groundstation.link.connection import Connection
-
-LANDED_STATES = {0: "unknown", 1: "on_ground", 2: "in_air", 3: "taking_off", 4: "landing"}
+from missions.mavlink import LANDED_STATES, e7_to_deg, mode_name
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -77,7 +75,7 @@ class VehicleStatus:
 
 
 def to_position(m: Any) -> Position:
-    return Position(lat_deg=m.lat / 1e7, lon_deg=m.lon / 1e7, alt_amsl_m=m.alt / 1000.0,
+    return Position(lat_deg=e7_to_deg(m.lat), lon_deg=e7_to_deg(m.lon), alt_amsl_m=m.alt / 1000.0,
                     rel_alt_m=m.relative_alt / 1000.0, vn_mps=m.vx / 100.0, ve_mps=m.vy / 100.0,
                     vd_mps=m.vz / 100.0)
 

@@ -11,13 +11,13 @@ from collections.abc import Hashable
 
 from pymavlink.dialects.v20 import ardupilotmega as mav
 
+from missions.mavlink import FORCE_DISARM
 from sitl.emulator.flight import Vehicle
 from sitl.emulator.mission import Outgoing
 from sitl.emulator.modes import FlightMode, decode_set_mode
 from sitl.emulator.telemetry import TelemetryBuilder, TelemetryScheduler
 
 _ENC = mav.MAVLink(None)
-_FORCE_DISARM = 21196  # magic param2 of COMPONENT_ARM_DISARM: disarm even in the air
 
 
 class CommandHandler:
@@ -55,7 +55,7 @@ class CommandHandler:
         if command == C.MAV_CMD_COMPONENT_ARM_DISARM:
             if p[0] >= 0.5:
                 return v.arm(), []
-            return v.disarm(force=int(p[1]) == _FORCE_DISARM), []
+            return v.disarm(force=int(p[1]) == FORCE_DISARM), []
         if command == C.MAV_CMD_NAV_TAKEOFF:
             return v.takeoff(self._takeoff_alt(p[6])), []
         if command == C.MAV_CMD_DO_SET_MODE:

@@ -1,8 +1,8 @@
 """Geofence check: the FENCE store as polygons and circles in the local frame.
 
 Fence items follow the MAVLink mission protocol: NAV_FENCE_POLYGON_VERTEX_INCLUSION /
-_EXCLUSION (5001 / 5002) come in runs of ``param1`` consecutive vertices, one polygon per
-run; NAV_FENCE_CIRCLE_INCLUSION / _EXCLUSION (5003 / 5004) are circles of radius
+_EXCLUSION come in runs of ``param1`` consecutive vertices, one polygon per
+run; NAV_FENCE_CIRCLE_INCLUSION / _EXCLUSION are circles of radius
 ``param1``. The vehicle is in breach when outside any inclusion shape or inside any
 exclusion shape (horizontal only: fences are infinitely tall columns, as in PX4).
 """
@@ -16,7 +16,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from missions.convert import geodetic_to_enu
-from missions.items import MissionItem
+from missions.items import Cmd, MissionItem
 from planners.scenario import Home
 
 FloatArray = NDArray[np.float64]
@@ -64,14 +64,14 @@ def fence_shapes(items: Sequence[MissionItem], datum: Home) -> list[FenceShape]:
     i = 0
     while i < len(items):
         it = items[i]
-        if it.command in (5003, 5004):
-            shapes.append(FenceShape(it.command == 5003, enu[i:i + 1], float(it.param1)))
+        if it.command in (Cmd.NAV_FENCE_CIRCLE_INCLUSION, Cmd.NAV_FENCE_CIRCLE_EXCLUSION):
+            shapes.append(FenceShape(it.command == Cmd.NAV_FENCE_CIRCLE_INCLUSION, enu[i:i + 1], float(it.param1)))
             i += 1
             continue
         n = int(it.param1)
         run = items[i:i + n]
         if n >= 3 and len(run) == n and all(r.command == it.command for r in run):
-            shapes.append(FenceShape(it.command == 5001, enu[i:i + n]))
+            shapes.append(FenceShape(it.command == Cmd.NAV_FENCE_POLYGON_VERTEX_INCLUSION, enu[i:i + n]))
             i += n
         else:
             i += 1

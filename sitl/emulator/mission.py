@@ -26,14 +26,23 @@ from dataclasses import dataclass, field
 
 from pymavlink.dialects.v20 import ardupilotmega as mav
 
-from missions.items import GLOBAL_FRAMES, MissionItem, MissionType
+from missions.items import (
+    FENCE_COMMANDS,
+    GLOBAL_FRAMES,
+    RALLY_COMMANDS,
+    Cmd,
+    Frame,
+    MissionItem,
+    MissionType,
+)
+from missions.mavlink import enum_name, item_to_float_message, item_to_message, message_to_item
 
 _ENC = mav.MAVLink(None)  # encoder only: *_encode builds message objects, no I/O
 
 MISSION_TYPES = (MissionType.MISSION, MissionType.FENCE, MissionType.RALLY)
-_FENCE_COMMANDS = frozenset({5001, 5002, 5003, 5004})
-_RALLY_COMMANDS = frozenset({5100})
-_SUPPORTED_FRAMES = frozenset(GLOBAL_FRAMES | {2})  # global frames and MAV_FRAME_MISSION
+_SUPPORTED_FRAMES = frozenset(GLOBAL_FRAMES | {Frame.MISSION})
+_POLYGON_VERTICES = (Cmd.NAV_FENCE_POLYGON_VERTEX_INCLUSION, Cmd.NAV_FENCE_POLYGON_VERTEX_EXCLUSION)
+_CIRCLES = (Cmd.NAV_FENCE_CIRCLE_INCLUSION, Cmd.NAV_FENCE_CIRCLE_EXCLUSION)
 
 
 @dataclass(frozen=True)
@@ -64,15 +73,15 @@ def validate_item(item: MissionItem, mission_type: int) -> int:
     if item.frame not in _SUPPORTED_FRAMES:
         return mav.MAV_MISSION_UNSUPPORTED_FRAME
     cmd = item.command
-    if mission_type == MissionType.FENCE and cmd not in _FENCE_COMMANDS:
+    if mission_type == MissionType.FENCE and cmd not in FENCE_COMMANDS:
         return mav.MAV_MISSION_UNSUPPORTED
-    if mission_type == MissionType.RALLY and cmd not in _RALLY_COMMANDS:
+    if mission_type == MissionType.RALLY and cmd not in RALLY_COMMANDS:
         return mav.MAV_MISSION_UNSUPPORTED
-    if mission_type == MissionType.MISSION and (cmd in _FENCE_COMMANDS or cmd in _RALLY_COMMANDS):
+    if mission_type == MissionType.MISSION and (cmd in FENCE_COMMANDS or cmd in RALLY_COMMANDS):
         return mav.MAV_MISSION_UNSUPPORTED
-    if cmd in (5001, 5002) and not item.param1 >= 3:
+    if cmd in _POLYGON_VERTICES and not item.param1 >= 3:
         return mav.MAV_MISSION_INVALID_PARAM1  # polygon vertex count
-    if cmd in (5003, 5004) and not item.param1 > 0:
+    if cmd in _CIRCLES and not item.param1 > 0:
         return mav.MAV_MISSION_INVALID_PARAM1  # circle radius
     if item.frame in GLOBAL_FRAMES:
         if not -90.0 <= item.x <= 90.0:
@@ -82,32 +91,6 @@ def validate_item(item: MissionItem, mission_type: int) -> int:
     if not math.isfinite(item.z):
         return mav.MAV_MISSION_INVALID_PARAM7
     return mav.MAV_MISSION_ACCEPTED
-
-
-def item_from_msg(msg: mav.MAVLink_message) -> MissionItem:
-    """A MISSION_ITEM_INT (or float MISSION_ITEM) as a :class:`MissionItem`."""
-    fields = dict(seq=msg.seq, command=msg.command, frame=msg.frame, current=msg.current,
-                  autocontinue=msg.autocontinue, param1=msg.param1, param2=msg.param2,
-                  param3=msg.param3, param4=msg.param4, z=msg.z,
-                  mission_type=getattr(msg, "mission_type", 0))
-    if msg.get_type() == "MISSION_ITEM_INT":
-        return MissionItem.from_int(x=msg.x, y=msg.y, **fields)
-    return MissionItem(x=float(msg.x), y=float(msg.y), **fields)
-
-
-def item_int_msg(item: MissionItem, target: tuple[int, int]) -> mav.MAVLink_message:
-    x, y = item.int_xy()
-    return _ENC.mission_item_int_encode(
-        target[0], target[1], item.seq, int(item.frame), int(item.command), item.current,
-        item.autocontinue, item.param1, item.param2, item.param3, item.param4, x, y, item.z,
-        int(item.mission_type))
-
-
-def item_float_msg(item: MissionItem, target: tuple[int, int]) -> mav.MAVLink_message:
-    return _ENC.mission_item_encode(
-        target[0], target[1], item.seq, int(item.frame), int(item.command), item.current,
-        item.autocontinue, item.param1, item.param2, item.param3, item.param4, item.x, item.y,
-        item.z, int(item.mission_type))
 
 
 class MissionServer:
@@ -227,14 +210,14 @@ class MissionServer:
             return []
         if mtype != up.mission_type or msg.seq != up.expected:
             return [self._request(up, now)]  # duplicate / out of order: ask for what we need
-        item = item_from_msg(msg)
+        item = message_to_item(msg)
         code = validate_item(item, mtype)
         if self.reject_item is not None and self.reject_item[0] == msg.seq:
             code = self.reject_item[1]
         if code != mav.MAV_MISSION_ACCEPTED:
             self._upload = None
-            self._statustext(mav.MAV_SEVERITY_WARNING,
-                             f"mission item {msg.seq} rejected ({_result_name(code)})")
+            name = enum_name("MAV_MISSION_RESULT", code) or code
+            self._statustext(mav.MAV_SEVERITY_WARNING, f"mission item {msg.seq} rejected ({name})")
             return [self._ack(src, code, mtype, link)]
         up.items.append(item)
         up.retries = 0
@@ -270,8 +253,8 @@ class MissionServer:
         store = self.stores[mtype]
         if not 0 <= msg.seq < len(store):
             return [self._ack(src, mav.MAV_MISSION_INVALID_SEQUENCE, mtype, link)]
-        make = item_int_msg if msg.get_type() == "MISSION_REQUEST_INT" else item_float_msg
-        return [Outgoing(make(store[msg.seq], src), link)]
+        make = item_to_message if msg.get_type() == "MISSION_REQUEST_INT" else item_to_float_message
+        return [Outgoing(make(store[msg.seq], target=src), link)]
 
     # -- other -----------------------------------------------------------------------
     def _on_clear_all(self, msg, src, link, now) -> list[Outgoing]:
@@ -322,8 +305,3 @@ class MissionServer:
     @staticmethod
     def _ack(target: tuple[int, int], code: int, mtype: int, link: Hashable | None) -> Outgoing:
         return Outgoing(_ENC.mission_ack_encode(target[0], target[1], code, mtype), link)
-
-
-def _result_name(code: int) -> str:
-    entry = mav.enums["MAV_MISSION_RESULT"].get(code)
-    return entry.name if entry is not None else str(code)

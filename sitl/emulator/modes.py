@@ -1,9 +1,9 @@
-"""Flight modes and how each autopilot encodes them in HEARTBEAT ``custom_mode``.
+"""Flight modes of the emulated vehicle and how it reads mode requests.
 
-PX4 packs ``main_mode << 16 | sub_mode << 24`` (px4_custom_mode.h: main AUTO = 4 with
-sub modes READY 1, TAKEOFF 2, LOITER 3, MISSION 4, RTL 5, LAND 6; POSCTL = 3).
-ArduCopter numbers its modes (STABILIZE 0, AUTO 3, GUIDED 4, LOITER 5, RTL 6, LAND 9).
-``generic`` uses the PX4 encoding: MAVSDK decodes every non-ArduPilot autopilot that way.
+The numbers (PX4's ``main_mode << 16 | sub_mode << 24``, ArduCopter's mode numbers) are the
+shared tables of :mod:`missions.mavlink`, the same the ground-station link uses; each
+:class:`FlightMode` is named by its operator's word there. ``generic`` uses the PX4
+encoding: MAVSDK decodes every non-ArduPilot autopilot that way.
 """
 
 from __future__ import annotations
@@ -11,6 +11,8 @@ from __future__ import annotations
 from enum import Enum
 
 from pymavlink.dialects.v20 import ardupilotmega as mav
+
+from missions import mavlink as vocab
 
 
 class FlightMode(Enum):
@@ -30,26 +32,9 @@ AUTOPILOTS = {
     "generic": mav.MAV_AUTOPILOT_GENERIC,
 }
 
-_PX4_AUTO = 4
-_PX4 = {
-    FlightMode.MANUAL: (3, 0),  # POSCTL
-    FlightMode.TAKEOFF: (_PX4_AUTO, 2),
-    FlightMode.HOLD: (_PX4_AUTO, 3),
-    FlightMode.MISSION: (_PX4_AUTO, 4),
-    FlightMode.RTL: (_PX4_AUTO, 5),
-    FlightMode.LAND: (_PX4_AUTO, 6),
-}
-_PX4_BY_CODE = {v: k for k, v in _PX4.items()}
-
-_ARDUCOPTER = {
-    FlightMode.MANUAL: 0,  # STABILIZE
-    FlightMode.MISSION: 3,  # AUTO
-    FlightMode.TAKEOFF: 4,  # GUIDED, where ArduCopter takes off
-    FlightMode.HOLD: 5,  # LOITER
-    FlightMode.RTL: 6,
-    FlightMode.LAND: 9,
-}
-_ARDUCOPTER_BY_CODE = {v: k for k, v in _ARDUCOPTER.items()}
+#: PX4 main modes that all act as MANUAL here (MANUAL, ALTCTL, POSCTL, STABILIZED).
+_PX4_MANUAL_LIKE = (vocab.PX4_MAIN_MANUAL, vocab.PX4_MAIN_ALTCTL, vocab.PX4_MAIN_POSCTL,
+                    vocab.PX4_MAIN_STABILIZED)
 
 
 def check_autopilot(autopilot: str) -> int:
@@ -62,10 +47,7 @@ def check_autopilot(autopilot: str) -> int:
 
 def encode_custom_mode(autopilot: str, mode: FlightMode) -> int:
     """HEARTBEAT ``custom_mode`` of ``mode`` in ``autopilot``'s convention."""
-    if autopilot == "ardupilot":
-        return _ARDUCOPTER[mode]
-    main, sub = _PX4[mode]
-    return (main << 16) | (sub << 24)
+    return vocab.custom_mode(AUTOPILOTS[autopilot], mode.value)
 
 
 def decode_set_mode(autopilot: str, param2: float, param3: float) -> FlightMode | None:
@@ -76,19 +58,23 @@ def decode_set_mode(autopilot: str, param2: float, param3: float) -> FlightMode 
     """
     main, sub = int(param2), int(param3)
     if autopilot == "ardupilot":
-        return _ARDUCOPTER_BY_CODE.get(main)
-    if main == _PX4_AUTO and sub in (0, 1):
+        return _flight_mode(vocab.flight_mode(AUTOPILOTS[autopilot], main))
+    if main == vocab.PX4_MAIN_AUTO and sub in (0, vocab.PX4_AUTO_READY):
         return FlightMode.HOLD
-    if main in (1, 2, 3, 7):  # MANUAL, ALTCTL, POSCTL, STABILIZED: all act as MANUAL here
+    if main in _PX4_MANUAL_LIKE:
         return FlightMode.MANUAL
-    return _PX4_BY_CODE.get((main, sub))
+    return _flight_mode(vocab.flight_mode(AUTOPILOTS[autopilot], vocab.px4_custom_mode(main, sub)))
 
 
 def decode_custom_mode(autopilot: str, custom_mode: int) -> FlightMode | None:
     """Inverse of :func:`encode_custom_mode` (for clients and tests)."""
     if autopilot == "ardupilot":
-        return _ARDUCOPTER_BY_CODE.get(custom_mode)
-    return decode_set_mode(autopilot, (custom_mode >> 16) & 0xFF, (custom_mode >> 24) & 0xFF)
+        return _flight_mode(vocab.flight_mode(AUTOPILOTS[autopilot], custom_mode))
+    return decode_set_mode(autopilot, *vocab.px4_main_sub(custom_mode))
+
+
+def _flight_mode(name: str | None) -> FlightMode | None:
+    return None if name is None else FlightMode(name)
 
 
 def base_mode_flags(mode: FlightMode, armed: bool) -> int:

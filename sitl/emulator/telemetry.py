@@ -15,6 +15,7 @@ import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as mav
 
 from missions.convert import enu_to_geodetic
+from missions.mavlink import deg_to_e7
 from sitl.emulator.config import EmulatorConfig
 from sitl.emulator.flight import GRAVITY, Vehicle
 from sitl.emulator.modes import AUTOPILOTS, FlightMode, base_mode_flags, encode_custom_mode
@@ -148,7 +149,7 @@ class TelemetryBuilder:
         hdg = int(round(math.degrees(v.heading_rad) * 100)) % 36000
         # NED velocity in cm/s from ENU; relative altitude above the launch point (home)
         return _ENC.global_position_int_encode(
-            self._boot_ms, int(round(lat * 1e7)), int(round(lon * 1e7)), int(round(alt * 1000)),
+            self._boot_ms, deg_to_e7(lat), deg_to_e7(lon), int(round(alt * 1000)),
             int(round((v.pos[2] - v.launch[2]) * 1000)), int(round(v.vel[1] * 100)), int(round(v.vel[0] * 100)),
             int(round(-v.vel[2] * 100)), hdg)
 
@@ -176,7 +177,7 @@ class TelemetryBuilder:
     def home_position(self) -> mav.MAVLink_message:
         v = self.vehicle
         lat, lon, alt = (float(c) for c in enu_to_geodetic(v.datum, v.launch))
-        return _ENC.home_position_encode(int(round(lat * 1e7)), int(round(lon * 1e7)),
+        return _ENC.home_position_encode(deg_to_e7(lat), deg_to_e7(lon),
                                          int(round(alt * 1000)), 0.0, 0.0, 0.0,
                                          [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0,
                                          int(self._wall() * 1e6))
@@ -196,7 +197,7 @@ class TelemetryBuilder:
         speed = float(np.hypot(v.vel[0], v.vel[1]))
         cog = int(round(math.degrees(v.heading_rad) * 100)) % 36000
         return _ENC.gps_raw_int_encode(int(v.t * 1e6), mav.GPS_FIX_TYPE_3D_FIX,
-                                       int(round(lat * 1e7)), int(round(lon * 1e7)),
+                                       deg_to_e7(lat), deg_to_e7(lon),
                                        int(round(alt * 1000)), 80, 120, int(round(speed * 100)),
                                        cog, 14)
 

@@ -30,10 +30,9 @@ from groundstation.link.mission_protocol import (
     Download,
     MissionTimeouts,
     Upload,
-    item_to_message,
-    message_to_item,
 )
 from missions.items import Cmd, MissionItem, MissionType
+from missions.mavlink import item_to_message, message_to_item
 
 TO = MissionTimeouts()
 GCS = (255, 190)
@@ -69,7 +68,7 @@ def veh(name, **kw):
 # -- hand-fed sequences ----------------------------------------------------------------
 def test_item_message_roundtrip_keeps_precision():
     it = MissionItem(seq=3, command=Cmd.NAV_WAYPOINT, param1=1.5, x=47.3977421, y=8.5455938, z=33.25)
-    msg = wire(item_to_message(it, 3, MissionType.MISSION, VEHICLE), _codec_gcs, _codec_veh)
+    msg = wire(item_to_message(it, target=VEHICLE, seq=3, mission_type=MissionType.MISSION), _codec_gcs, _codec_veh)
     assert msg.get_type() == "MISSION_ITEM_INT" and msg.x == 473977421 and msg.y == 85455938
     back = message_to_item(msg)
     assert back.same_as(it)
@@ -164,7 +163,7 @@ def test_download_windowed_requests_duplicates_and_timeouts():
     assert lst.get_type() == "MISSION_REQUEST_LIST"
     out = dl.on_message(veh("mission_count", target_system=255, target_component=190, count=12), 0.0)
     assert [m.seq for m in out] == list(range(TO.window))
-    answer = {i: wire(item_to_message(items[i], i, 0, GCS), _codec_veh, _codec_gcs) for i in range(12)}
+    answer = {i: wire(item_to_message(items[i], target=GCS, seq=i, mission_type=0), _codec_veh, _codec_gcs) for i in range(12)}
     out = dl.on_message(answer[2], 0.01)  # out of order: one more request goes out
     assert [m.seq for m in out] == [TO.window]
     assert dl.on_message(answer[2], 0.02) == []  # duplicate ignored

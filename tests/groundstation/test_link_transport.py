@@ -7,13 +7,13 @@ import asyncio
 import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
-from groundstation.link.command import mode_name, set_mode_params
 from groundstation.link.connection import Connection
 from groundstation.link.errors import ConnectionUrlError, SigningError
 from groundstation.link.flight import format_status
 from groundstation.link.signing import ENV_VAR, SigningKey, resolve_key
 from groundstation.link.telemetry import Telemetry
 from groundstation.link.transport import Endpoint, open_transport, parse_url
+from missions.mavlink import mode_name, set_mode_params
 
 
 @pytest.mark.parametrize("url, expect", [

@@ -29,8 +29,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from pymavlink.dialects.v20 import common as mavlink
 
-from groundstation.link.mission_protocol import item_to_message
 from missions import kml, pathfile, qgcplan, scenarios, wpl
+from missions.mavlink import item_to_message
 from missions.mission import Mission, MissionFileError
 from missions.pathfile import PathFileError
 from missions.scenarios import ScenarioError
@@ -143,7 +143,7 @@ def check_mission(m: Mission) -> None:
     assert all(math.isfinite(v) for v in m.home)
     for it in m.items + m.fence + m.rally:
         assert math.isfinite(it.x) and math.isfinite(it.y) and not math.isinf(it.z), it
-        item_to_message(it, it.seq, int(it.mission_type), (1, 1)).pack(_MAV)
+        item_to_message(it, target=(1, 1)).pack(_MAV)
     assert wpl.loads(wpl.dumps(Mission(home=m.home, items=m.items))).same_as(
         Mission(home=m.home, items=m.items))
     assert qgcplan.loads(qgcplan.dumps(m)).same_as(m)

@@ -9,8 +9,9 @@ from hypothesis import strategies as st
 from pymavlink.dialects.v20 import ardupilotmega as mav
 
 from missions.items import MissionItem
+from missions.mavlink import item_to_message
 from sitl.emulator.lossy import LossyLink
-from sitl.emulator.mission import MissionServer, Outgoing, item_int_msg
+from sitl.emulator.mission import MissionServer, Outgoing
 
 ENC = mav.MAVLink(None)
 GCS = (255, 190)
@@ -25,7 +26,7 @@ def wp(seq: int, *, mission_type: int = 0, command: int = 16, lat: float | None 
 
 
 def item_msg(item: MissionItem) -> mav.MAVLink_message:
-    return item_int_msg(item, (1, 1))
+    return item_to_message(item, target=(1, 1))
 
 
 def types(out: list[Outgoing]) -> list[str]:

@@ -15,6 +15,7 @@ from pymavlink import mavutil
 from pymavlink.dialects.v20 import ardupilotmega as mav
 
 from missions.items import MissionItem
+from missions.mavlink import item_to_message
 from sitl.emulator import (
     DEFAULT_HOME,
     Emulator,
@@ -23,7 +24,6 @@ from sitl.emulator import (
     EndpointError,
     FlightMode,
 )
-from sitl.emulator.mission import item_int_msg
 
 KEY = bytes(range(1, 33))
 
@@ -61,7 +61,7 @@ def upload(m, mission, target=1):
         if msg.get_type() == "MISSION_ACK":
             return msg.type
         assert msg.get_srcSystem() == target
-        m.mav.send(item_int_msg(mission[msg.seq], (target, 1)))
+        m.mav.send(item_to_message(mission[msg.seq], target=(target, 1)))
 
 
 def download(m, target=1):
