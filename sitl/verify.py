@@ -128,6 +128,8 @@ class VerifyReport:
     thresholds: Thresholds
     planned_min_clearance_m: float
     dt: float
+    #: the path (n, 3) that was verified: a verdict belongs to this path and no other
+    waypoints: NDArray[np.float64] | None = field(default=None, repr=False)
 
     @property
     def executable(self) -> bool:
@@ -280,7 +282,8 @@ def verify(scenario: Scenario, path: ArrayLike, *, controllers: tuple[str, ...] 
         results.append(ControllerVerdict(controller=name, executable=viol is None, violation=viol,
                                          metrics=flight.metrics, flight=flight))
     return VerifyReport(scenario=scenario.name, reference=ref, results=tuple(results), thresholds=th,
-                        planned_min_clearance_m=planned, dt=ref.dt)
+                        planned_min_clearance_m=planned, dt=ref.dt,
+                        waypoints=np.array(path, dtype=float))
 
 
 # ----------------------------------------------------------------------------- formatting
