@@ -53,7 +53,8 @@ class DEParams:
         Crossover probability CR: 0.7 (SciPy's default).
     tol, atol
         SciPy's convergence test ``std(f) <= atol + tol |mean(f)|`` ends a run early:
-        0.01 and 0 (SciPy's defaults); ``tol=0`` runs to the budget.
+        0.01 and 0 (SciPy's defaults); with ``tol=0`` it stops only when every member
+        has the same value (a fully collapsed population).
     """
 
     strategy: str = "best1bin"
