@@ -18,6 +18,7 @@ long ``evolve``. What the adapters decide, and nothing more:
 * bounds: pagmo's own handling: its DE variants redraw a component that leaves the box
   uniformly inside it, its CMA-ES runs with ``force_bounds=True`` (clip to the box);
   the adapter also clips what it evaluates;
+* pagmo's own stopping test (``ftol``, ``xtol``) ends a run early with pagmo's reason;
 * the evaluation cap: pagmo has no evaluation budget of its own, so the counted objective
   enforces it (rows past the cap are not evaluated and get ``inf``) and
   :func:`planners.optimize.minimize` stops at the generation that reached it.
@@ -52,14 +53,20 @@ class SADEParams:
     variant_adptv
         1: jDE adaptation of F and CR (Brest et al. 2006, pagmo's default); 2: iDE
         (Elsayed et al. 2011).
+    ftol, xtol
+        pagmo's stopping test on the spread of the population's values and positions:
+        1e-6 each (pagmo's defaults); when it holds the run ends with pagmo's reason.
     """
 
     variant: int = 2
     variant_adptv: int = 1
+    ftol: float = 1e-6
+    xtol: float = 1e-6
 
     def __post_init__(self) -> None:
         if self.variant not in range(1, 19) or self.variant_adptv not in (1, 2):
             raise ValueError("variant must be 1..18, variant_adptv 1 (jDE) or 2 (iDE)")
+        _check_tol(self.ftol, self.xtol)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -71,12 +78,18 @@ class DE1220Params:
         ``(2, 3, 7, 10, 13, 14, 15, 16)``.
     variant_adptv
         1: jDE adaptation of F and CR (pagmo's default); 2: iDE.
+    ftol, xtol
+        pagmo's stopping test on the spread of the population's values and positions:
+        1e-6 each (pagmo's defaults); when it holds the run ends with pagmo's reason.
     """
 
     allowed_variants: tuple[int, ...] = (2, 3, 7, 10, 13, 14, 15, 16)
     variant_adptv: int = 1
+    ftol: float = 1e-6
+    xtol: float = 1e-6
 
     def __post_init__(self) -> None:
+        _check_tol(self.ftol, self.xtol)
         if not self.allowed_variants or not set(self.allowed_variants) <= set(range(1, 19)):
             raise ValueError("allowed_variants must be a non-empty subset of 1..18")
         if self.variant_adptv not in (1, 2):
@@ -93,6 +106,9 @@ class PygmoCMAESParams:
     cc, cs, c1, cmu
         Learning rates of the cumulation paths and covariance updates; -1 lets pagmo set
         Hansen's defaults from the dimension.
+    ftol, xtol
+        pagmo's stopping test on the spread of the population's values and positions:
+        1e-6 each (pagmo's defaults); when it holds the run ends with pagmo's reason.
     """
 
     sigma0: float = 0.5
@@ -100,10 +116,18 @@ class PygmoCMAESParams:
     cs: float = -1.0
     c1: float = -1.0
     cmu: float = -1.0
+    ftol: float = 1e-6
+    xtol: float = 1e-6
 
     def __post_init__(self) -> None:
         if not self.sigma0 > 0:
             raise ValueError("sigma0 must be > 0")
+        _check_tol(self.ftol, self.xtol)
+
+
+def _check_tol(ftol: float, xtol: float) -> None:
+    if not (ftol >= 0 and xtol >= 0):
+        raise ValueError("ftol and xtol must be >= 0")
 
 
 class _Problem:
@@ -141,6 +165,7 @@ class PygmoState:
     pop: Any
     pop_x: Arr
     pop_f: Arr
+    stop: str = ""
 
     def info(self) -> dict[str, float]:
         return {}
@@ -168,26 +193,31 @@ def _state(algo: Any, pop: Any) -> PygmoState:
 
 def step(s: PygmoState, obj: Objective, t: int, T: int, rng: np.random.Generator, p: Any,
          lb: Arr, ub: Arr) -> PygmoState:
+    before = obj.nfev
     pop = s.algo.evolve(s.pop)
-    return evolve(_state(s.algo, pop), algo=s.algo)
+    # pagmo's own stopping test (ftol/xtol) makes evolve return without evaluating; with
+    # memory it would do so on every later call, so it ends the run, with pagmo's reason.
+    stop = "" if obj.nfev > before or obj.exhausted else f"pygmo: {s.algo.get_name()} met its ftol/xtol stopping criteria"
+    return evolve(_state(s.algo, pop), stop=stop)
 
 
 def init_sade(obj: Objective, lb: Arr, ub: Arr, n: int, rng: np.random.Generator, p: SADEParams) -> PygmoState:
-    uda = pg.sade(gen=1, variant=p.variant, variant_adptv=p.variant_adptv, memory=True, seed=_seed(rng))
+    uda = pg.sade(gen=1, variant=p.variant, variant_adptv=p.variant_adptv, ftol=p.ftol, xtol=p.xtol,
+                  memory=True, seed=_seed(rng))
     return _init(uda, False, 7, "sade", obj, lb, ub, n, rng)
 
 
 def init_de1220(obj: Objective, lb: Arr, ub: Arr, n: int, rng: np.random.Generator,
                 p: DE1220Params) -> PygmoState:
     uda = pg.de1220(gen=1, allowed_variants=list(p.allowed_variants), variant_adptv=p.variant_adptv,
-                    memory=True, seed=_seed(rng))
+                    ftol=p.ftol, xtol=p.xtol, memory=True, seed=_seed(rng))
     return _init(uda, False, 7, "de1220", obj, lb, ub, n, rng)
 
 
 def init_cmaes(obj: Objective, lb: Arr, ub: Arr, n: int, rng: np.random.Generator,
                p: PygmoCMAESParams) -> PygmoState:
-    uda = pg.cmaes(gen=1, cc=p.cc, cs=p.cs, c1=p.c1, cmu=p.cmu, sigma0=p.sigma0, memory=True,
-                   force_bounds=True, seed=_seed(rng))
+    uda = pg.cmaes(gen=1, cc=p.cc, cs=p.cs, c1=p.c1, cmu=p.cmu, sigma0=p.sigma0, ftol=p.ftol, xtol=p.xtol,
+                   memory=True, force_bounds=True, seed=_seed(rng))
     return _init(uda, True, 5, "pygmo-cmaes", obj, lb, ub, n, rng)
 
 
