@@ -2,8 +2,11 @@
 
 from __future__ import annotations
 
+import os
+import re
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -32,6 +35,28 @@ def wait_for(predicate, timeout_s: float) -> bool:
     return False
 
 
+class Output:
+    """MAVProxy's stdout, read line by line on a thread (it prints what it did)."""
+
+    def __init__(self, stream) -> None:
+        self.lines: list[str] = []
+        self._lock = threading.Lock()
+        threading.Thread(target=self._read, args=(stream,), daemon=True).start()
+
+    def _read(self, stream) -> None:
+        for line in stream:
+            with self._lock:
+                self.lines.append(line.rstrip("\n"))
+
+    def count(self, pattern: str) -> int:
+        with self._lock:
+            return sum(1 for line in self.lines if re.search(pattern, line))
+
+    def tail(self) -> str:
+        with self._lock:
+            return "\n".join(self.lines[-20:])
+
+
 def rows(text: str) -> list[list[str]]:
     return [line.split("\t") for line in text.strip().splitlines()[1:]]
 
@@ -46,7 +71,8 @@ def test_mavproxy_uploads_lists_and_saves_mission(tmp_path):
             [str(MAVPROXY), f"--master=udpout:127.0.0.1:{port}", f"--state-basedir={tmp_path}",
              "--nowait", "--default-modules=wp,cmdlong,mode,arm"],
             stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-            cwd=tmp_path)
+            cwd=tmp_path, env=dict(os.environ, PYTHONUNBUFFERED="1"))
+        seen = Output(p.stdout)
 
         def cmd(line: str) -> None:
             p.stdin.write(line + "\n")
@@ -54,24 +80,25 @@ def test_mavproxy_uploads_lists_and_saves_mission(tmp_path):
 
         try:
             assert wait_for(lambda: emu.status().received > 0, 30), "MAVProxy never spoke"
-            time.sleep(1.0)  # let it see our heartbeat and start its wp module
+            # it addresses the vehicle once it has taken its heartbeat
+            assert wait_for(lambda: seen.count(r"online system 1") > 0, 30), seen.tail()
             cmd(f"wp load {src}")
-            assert wait_for(lambda: emu.status().mission_count == 6, 20)
-            cmd("wp list")
-            time.sleep(1.5)
+            assert wait_for(lambda: emu.status().mission_count == 6, 20), seen.tail()
+            cmd("wp list")  # prints one "CMD FRAME LAT LON ALT p1=... cur=C auto=A" per item
+            assert wait_for(lambda: seen.count(r" cur=\d+ auto=\d+$") >= 6, 20), seen.tail()
             cmd(f"wp save {out}")
-            assert wait_for(out.exists, 10)
+            assert wait_for(lambda: seen.count(r"^Saved 6 waypoints to ") > 0, 20), seen.tail()
             cmd("arm throttle")
-            assert wait_for(lambda: emu.status().armed, 10)
+            assert wait_for(lambda: emu.status().armed, 10), seen.tail()
             cmd("mode AUTO")
-            assert wait_for(lambda: emu.status().mode == "mission", 10)
+            assert wait_for(lambda: emu.status().mode == "mission", 10), seen.tail()
         finally:
             p.terminate()
             try:
-                p.communicate(timeout=10)
+                p.wait(timeout=10)
             except subprocess.TimeoutExpired:
                 p.kill()
-                p.communicate()
+                p.wait()
     got, want = rows(out.read_text()), rows(WPL)
     assert len(got) == len(want)
     for g, w in zip(got, want, strict=True):
