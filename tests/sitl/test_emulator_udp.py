@@ -54,6 +54,16 @@ def recv(m, kind, timeout=3.0, **match):
     raise AssertionError(f"no {kind} {match}")
 
 
+def wait_for(predicate, timeout_s: float = 10.0) -> bool:
+    """Poll ``predicate`` until it holds or ``timeout_s`` has passed."""
+    t_end = time.monotonic() + timeout_s
+    while not predicate():
+        if time.monotonic() > t_end:
+            return False
+        time.sleep(0.02)
+    return True
+
+
 def upload(m, mission, target=1):
     m.mav.mission_count_send(target, 1, len(mission), 0)
     while True:
@@ -112,15 +122,16 @@ def test_flight_reports_progress_over_the_link(emu):
     assert reached.seq == 3
     cur = recv(m, "MISSION_CURRENT")
     assert cur.total == 4
+    want = {"SYS_STATUS", "GLOBAL_POSITION_INT", "LOCAL_POSITION_NED", "ATTITUDE",
+            "EXTENDED_SYS_STATE", "BATTERY_STATUS", "GPS_RAW_INT", "VFR_HUD", "HEARTBEAT",
+            "MISSION_CURRENT"}
     kinds = set()
-    t_end = time.monotonic() + 1.5
-    while time.monotonic() < t_end:
+    t_end = time.monotonic() + 10  # every stream runs at 1 Hz or more
+    while not want <= kinds and time.monotonic() < t_end:
         msg = m.recv_match(blocking=True, timeout=0.1)
         if msg is not None:
             kinds.add(msg.get_type())
-    assert {"SYS_STATUS", "GLOBAL_POSITION_INT", "LOCAL_POSITION_NED", "ATTITUDE",
-            "EXTENDED_SYS_STATE", "BATTERY_STATUS", "GPS_RAW_INT", "VFR_HUD", "HEARTBEAT",
-            "MISSION_CURRENT"} <= kinds
+    assert want <= kinds, f"missing {sorted(want - kinds)}"
     m.close()
 
 
@@ -145,7 +156,7 @@ def test_two_emulators_share_a_link_without_interfering():
         gcs.mav.command_long_send(2, 1, 400, 0, 1, 0, 0, 0, 0, 0, 0)
         ack = recv(gcs, "COMMAND_ACK", command=400)
         assert ack.get_srcSystem() == 2
-        time.sleep(0.1)
+        assert wait_for(lambda: b.status().armed), b.status()
         sa, sb = a.status(), b.status()
         assert (sa.mission_count, sa.armed) == (0, False)
         assert (sb.mission_count, sb.armed) == (5, True)
@@ -185,9 +196,9 @@ def test_signing_over_udp_right_key_works_wrong_key_refused():
         wrong.mav.command_long_send(1, 1, 400, 0, 0, 0, 0, 0, 0, 0, 0)
         unsigned = client(port, sysid=251)
         unsigned.mav.command_long_send(1, 1, 400, 0, 0, 0, 0, 0, 0, 0, 0)
-        time.sleep(0.5)
-        assert emu.status().armed  # neither disarm got through
-        assert emu.status().rejected >= 4  # heartbeats and commands of both
+        # both peers' heartbeat and disarm have been refused...
+        assert wait_for(lambda: emu.status().rejected >= 4), emu.status()
+        assert emu.status().armed  # ...and neither disarm got through
         for m in (good, wrong, unsigned):
             m.close()
 
@@ -224,10 +235,13 @@ def _lossy_round(seed: int) -> tuple[int, int]:
                                     0, 0, 0, 0, 0, 0)
             time.sleep(0.001)
         acks = 0
-        t_end = time.monotonic() + 0.5
-        while time.monotonic() < t_end:
+        quiet_until = time.monotonic() + 1.0  # the answers are in once 1 s passes without one
+        t_end = time.monotonic() + 20
+        while time.monotonic() < min(quiet_until, t_end):
             msg = m.recv_match(type="COMMAND_ACK", blocking=True, timeout=0.1)
-            acks += msg is not None
+            if msg is not None:
+                acks += 1
+                quiet_until = time.monotonic() + 1.0
         received = emu.status().received
         m.close()
     return received, acks
@@ -254,7 +268,9 @@ async def test_a_crashed_loop_is_reported_not_silent(monkeypatch):
             raise RuntimeError("bug in the tick")
 
         monkeypatch.setattr(e, "_tick", boom)
-        await asyncio.sleep(0.1)
+        t_end = time.monotonic() + 10
+        while e.running and time.monotonic() < t_end:
+            await asyncio.sleep(0.01)
         assert not e.running
         with pytest.raises(RuntimeError, match="bug in the tick"):
             e.check()
