@@ -144,6 +144,12 @@ class MissionServer:
     def uploading(self) -> bool:
         return self._upload is not None
 
+    @property
+    def upload_progress(self) -> tuple[int, int] | None:
+        """(items received, items announced) of the upload under way; None without one."""
+        up = self._upload
+        return None if up is None else (up.expected, up.count)
+
     # -- input -----------------------------------------------------------------------
     def handle(self, msg: mav.MAVLink_message, *, src: tuple[int, int],
                link: Hashable | None = None, now: float) -> list[Outgoing]:
