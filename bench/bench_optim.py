@@ -9,7 +9,7 @@ import time
 import numpy as np
 
 from bench import Row, best_time
-from groundstation.batch import run_tasks, spawn_seeds
+from groundstation.experiments.batch import run_tasks, spawn_seeds
 from planners.benchmarks import cec2017
 from planners.benchmarks.experiment import CecTask, run_cec
 from planners.optimize import minimize
@@ -47,10 +47,10 @@ def run() -> list[Row]:
     tasks = [CecTask(m, k, 10, r, 30, 1000, None, s.entropy, s.spawn_key)
              for m in ("ahapso", "gwo", "ssa") for k in (5, 22) for r, s in enumerate(seeds)]
     t0 = time.perf_counter()
-    a = run_tasks(tasks, run_cec, executor="serial", progress=False)
+    a = run_tasks(tasks, run_cec, executor="serial")
     t_serial = time.perf_counter() - t0
     t0 = time.perf_counter()
-    b = run_tasks(tasks, run_cec, executor="local", workers=2, progress=False)
+    b = run_tasks(tasks, run_cec, executor="local", workers=2)
     t_local = time.perf_counter() - t0
     same = all(x.value["error"] == y.value["error"] for x, y in zip(a, b, strict=True))
     rows.append(Row(bench="optim", name="batch local(2) vs serial, 24 runs", value=t_local, unit="s",
@@ -62,7 +62,7 @@ def run() -> list[Row]:
     sample = [CecTask(m, k, 30, 0, 30, 1000, None, seeds[0].entropy, seeds[0].spawn_key)
               for m in ("ahapso", "pso", "gwo", "dbo", "ssa") for k in (1, 5, 12, 17, 22, 26, 30)]
     t0 = time.perf_counter()
-    run_tasks(sample, run_cec, executor="serial", progress=False)
+    run_tasks(sample, run_cec, executor="serial")
     per_run = (time.perf_counter() - t0) / len(sample)
     rows.append(Row(bench="optim", name="paper setting cec2017 D30 (est., 1 core)", value=per_run * 4350 / 60,
                     unit="min", note=f"{per_run:.2f} s/run x 4350 runs; /2 with --executor local on 2 free cores"))

@@ -1,6 +1,6 @@
 """Fault-trial cost: median upload (+ read-back) time under loss, against the clean link.
 
-A few trials per setting of :mod:`groundstation.reliability` (the full fault table is
+A few trials per setting of :mod:`groundstation.experiments.reliability` (the full fault table is
 ``uavplan bench reliability``); the ratio says what loss costs in time, and the note
 carries completion and corrupted missions (which must stay 0).
 """
@@ -13,7 +13,7 @@ import statistics
 import numpy as np
 
 from bench import Row
-from groundstation import reliability as rel
+from groundstation.experiments import reliability as rel
 
 BENCH = "reliability"
 TRIALS = 10

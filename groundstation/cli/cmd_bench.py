@@ -11,7 +11,7 @@ import sys
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Any
 
 import typer
 
@@ -38,6 +38,46 @@ def experiment_errors() -> Iterator[None]:
         raise UserError(str(e)) from None
     except ExperimentFailed as e:
         raise JobFailed(str(e)) from None
+
+
+class RichProgress:
+    """The experiments' :class:`~groundstation.experiments.batch.Progress` as a rich bar on
+    stderr: done / total, failures, elapsed, ETA."""
+
+    def __init__(self) -> None:
+        self.bar: Any = None
+        self.failed = 0
+
+    def start(self, label: str, total: int, done: int) -> None:
+        from rich.console import Console
+        from rich.progress import (
+            BarColumn,
+            MofNCompleteColumn,
+            Progress,
+            TextColumn,
+            TimeElapsedColumn,
+            TimeRemainingColumn,
+        )
+
+        self.bar = Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
+                            TextColumn("failed {task.fields[failed]}"), TimeElapsedColumn(),
+                            TextColumn("ETA"), TimeRemainingColumn(),
+                            console=Console(stderr=True), transient=False)
+        self.bar.start()
+        self.task = self.bar.add_task(label, total=total, completed=done, failed=0)
+
+    def advance(self, result: Any) -> None:
+        self.failed += not result.ok
+        if self.bar is not None:
+            self.bar.update(self.task, advance=1, failed=self.failed)
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.stop()
+
+
+def progress_bar(enabled: bool) -> RichProgress | None:
+    return RichProgress() if enabled else None
 
 
 def budget_of(iters: int, max_nfev: int | None):  # -> planners.benchmarks.budget.Budget
@@ -82,7 +122,7 @@ def bench_terrain_cmd(
                                    runs=runs, pop=pop, budget=budget_of(iters, budget), waypoints=waypoints,
                                    encoding=encoding, seed=seed)
         report = run_terrain(settings, build_params, executor=executor, workers=workers, scheduler=scheduler,
-                             progress=sys.stderr.isatty(), check_outputs=lambda: check_bench_outputs(plot, json))
+                             progress=progress_bar(sys.stderr.isatty()), check_outputs=lambda: check_bench_outputs(plot, json))
     to_err = is_stdout(json)  # --json -: the JSON owns stdout
     typer.echo(report.text(), err=to_err)
     for err in report.errors:

@@ -1,199 +1,24 @@
-"""``uavplan bench cec2017``: the paper's optimizer comparison on official CEC2017.
-
-Every (method, function, run) is one batch task; run r of every method and function is
-seeded with ``np.random.default_rng(seed).spawn(runs)[r]``, so a subset of methods or
-functions, or another executor, reproduces the same numbers.
-"""
+"""``uavplan bench cec2017``: options in, :mod:`groundstation.experiments.cec2017` run, its
+table printed, its report, curves and runs journal written."""
 
 from __future__ import annotations
 
-import io
-import time
-from dataclasses import dataclass
 from pathlib import Path
-from typing import Annotated, Any
+from typing import Annotated
 
-import numpy as np
 import typer
 
-from groundstation.batch import EXECUTORS, TaskResult, default_executor, run_tasks, spawn_seeds
-from groundstation.cli.app import JobFailed, UserError, bench_app, is_stdout, write_results
-from groundstation.fileio import atomic_write_bytes
-from planners.benchmarks import cec2017
-from planners.benchmarks.experiment import CecTask, iters_for_budget, parse_method, run_cec
-from planners.benchmarks.stats import friedman_ranks, friedman_test, wtl
-
-PAPER_METHODS = "ahapso,pso,gwo,dbo,ssa"
-
-
-@dataclass(frozen=True, kw_only=True)
-class CecSettings:
-    """One experiment: the defaults are the paper's setting (D = 30, 30 runs, 1000 iterations)."""
-
-    methods: tuple[str, ...] = tuple(PAPER_METHODS.split(","))
-    functions: tuple[int, ...] = cec2017.FUNCTIONS
-    dim: int = 30
-    runs: int = 30
-    iters: int = 1000
-    max_nfev: int | None = None
-    pop: int = 30
-    seed: int = 0
-
-    def meta(self) -> dict[str, Any]:
-        return {"suite": "cec2017", "methods": list(self.methods), "functions": list(self.functions),
-                "dim": self.dim, "runs": self.runs, "iters": self.iters, "max_nfev": self.max_nfev,
-                "pop": self.pop, "seed": self.seed}
-
-
-def parse_functions(text: str) -> tuple[int, ...]:
-    """``"all"``, ``"1,3,5"``, ``"F1,F4"`` or ranges ``"3-10"`` (F2 does not exist)."""
-    if text.strip().lower() == "all":
-        return cec2017.FUNCTIONS
-    out: list[int] = []
-    for part in text.split(","):
-        part = part.strip().upper().replace("F", "")
-        try:
-            a, _, b = part.partition("-")
-            ks = range(int(a), int(b) + 1) if b else [int(a)]
-        except ValueError:
-            raise UserError(f"--functions: cannot read {part!r} (e.g. 1,3-10 or all)") from None
-        for k in ks:
-            if k not in cec2017.FUNCTIONS:
-                raise UserError(f"--functions: F{k} is not a CEC2017 function (F1, F3-F30)")
-            if k not in out:
-                out.append(k)
-    return tuple(out)
-
-
-def make_tasks(s: CecSettings) -> list[CecTask]:
-    seeds = spawn_seeds(s.seed, s.runs)
-    tasks = []
-    for m in s.methods:
-        name, params = parse_method(m)
-        T = s.iters if s.max_nfev is None else iters_for_budget(name, params, s.pop, s.max_nfev)
-        for k in s.functions:
-            for r, sd in enumerate(seeds):
-                tasks.append(CecTask(m, k, s.dim, r, s.pop, T, s.max_nfev, sd.entropy, sd.spawn_key))
-    return tasks
-
-
-def summarize(s: CecSettings, results: list[TaskResult], reference: str | None = None,
-              alpha: float = 0.05) -> dict[str, Any]:
-    """The JSON report: per method and function the runs' errors and best x, plus statistics."""
-    per: dict[str, dict[str, dict[str, list[Any]]]] = {m: {} for m in s.methods}
-    curves: dict[str, dict[str, list[Any]]] = {m: {} for m in s.methods}
-    for r in results:
-        if not r.ok:
-            continue
-        m, f, _, _ = r.key.split("|")
-        cell = per[m].setdefault(f, {"values": [], "x": [], "nfev": []})
-        cell["values"].append(r.value["error"])
-        cell["x"].append(r.value["x"])
-        cell["nfev"].append(r.value["nfev"])
-        curves[m].setdefault(f, []).append(r.value)
-    fnames = [f"F{k}" for k in s.functions]
-    complete = [f for f in fnames if all(len(per[m].get(f, {}).get("values", [])) == s.runs for m in s.methods)]
-    summary = {f: {m: {"mean": float(np.mean(per[m][f]["values"])), "std": float(np.std(per[m][f]["values"])),
-                       "nfev_mean": float(np.mean(per[m][f]["nfev"]))}
-                   for m in s.methods if f in per[m]} for f in fnames}
-    means = {m: [summary[f][m]["mean"] for f in complete] for m in s.methods}
-    ref = reference or ("ahapso" if "ahapso" in s.methods else s.methods[0])
-    vals = {m: {f: per[m][f]["values"] for f in complete} for m in s.methods}
-    report: dict[str, Any] = {"_meta": {**s.meta(), "reference": ref, "alpha": alpha,
-                                        "complete_functions": complete,
-                                        "failed_runs": sum(not r.ok for r in results),
-                                        "summary": summary,
-                                        "friedman_mean_rank": friedman_ranks(means) if complete else {},
-                                        "friedman_p": friedman_test(means) if complete else None,
-                                        "wtl": {m: wtl(vals[ref], vals[m], alpha) for m in s.methods if m != ref}}}
-    for m in s.methods:
-        report[m] = per[m]
-    report["_curves"] = curves  # removed before writing; used by the plots
-    return report
-
-
-def run_experiment(s: CecSettings, *, executor: str = "serial", workers: int | None = None,
-                   scheduler: str | None = None, runs_file: Path | None = None, resume: bool = False,
-                   progress: bool = False, reference: str | None = None, alpha: float = 0.05) -> dict[str, Any]:
-    """Run the experiment with the batch engine and return the report (see :func:`summarize`)."""
-    tasks = make_tasks(s)
-    t0 = time.perf_counter()
-    results = run_tasks(tasks, run_cec, executor=executor, workers=workers, scheduler=scheduler,
-                        results_path=runs_file, resume=resume, meta=s.meta(), progress=progress,
-                        label=f"cec2017 D{s.dim}")
-    elapsed = time.perf_counter() - t0
-    report = summarize(s, results, reference, alpha)
-    report["_meta"].update(executor=executor, workers=workers, elapsed_s=elapsed, tasks=len(tasks),
-                           cpu_s=float(sum(r.runtime_s for r in results)),
-                           errors=sorted({r.error for r in results if not r.ok})[:5])
-    return report
-
-
-def format_table(report: dict[str, Any]) -> str:
-    """Plain-text table: mean (std) of the final error per function, Friedman ranks, W/T/L."""
-    meta = report["_meta"]
-    methods = meta["methods"]
-    width = max(22, *(len(m) + 2 for m in methods))
-    lines = [f"CEC2017 D={meta['dim']}  runs={meta['runs']}  pop={meta['pop']}  "
-             + (f"iters={meta['iters']}" if meta["max_nfev"] is None else f"max_nfev={meta['max_nfev']}")
-             + f"  seed={meta['seed']}   (mean (std) of f - f*)",
-             f"{'':<5}" + "".join(f"{m:>{width}}" for m in methods)]
-    for f, row in meta["summary"].items():
-        best = min((v["mean"] for v in row.values()), default=np.nan)
-        cells = []
-        for m in methods:
-            v = row.get(m)
-            txt = "-" if v is None else f"{v['mean']:.3e} ({v['std']:.1e})" + ("*" if v["mean"] == best else " ")
-            cells.append(f"{txt:>{width}}")
-        lines.append(f"{f:<5}" + "".join(cells))
-    ranks = meta["friedman_mean_rank"]
-    lines.append(f"{'rank':<5}" + "".join(f"{ranks.get(m, float('nan')):>{width}.2f}" for m in methods))
-    p = meta["friedman_p"]
-    lines.append(f"Friedman mean rank over {len(meta['complete_functions'])} functions"
-                 + (f", Friedman test p = {p:.3g}" if p is not None else "") + "   (* best mean)")
-    for m, d in meta["wtl"].items():
-        lines.append(f"{meta['reference']} vs {m}: {d['win']} wins / {d['tie']} ties / {d['loss']} losses"
-                     f" (Wilcoxon rank-sum, alpha = {meta['alpha']})")
-    if "elapsed_s" in meta:
-        lines.append(f"{meta['tasks']} runs in {meta['elapsed_s']:.1f} s wall ({meta['cpu_s']:.1f} s of run time)"
-                     f" with executor {meta['executor']}" + (f", {meta['failed_runs']} failed" if meta["failed_runs"] else ""))
-    return "\n".join(lines)
-
-
-def write_plots(report: dict[str, Any], folder: Path) -> list[Path]:
-    """One PNG per function: mean best-so-far error of every method against iterations
-    (or evaluations, for equal-budget runs), log scale."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    meta = report["_meta"]
-    by_evals = meta["max_nfev"] is not None
-    folder.mkdir(parents=True, exist_ok=True)
-    written = []
-    for f in meta["summary"]:
-        fig, ax = plt.subplots(figsize=(6, 4), dpi=100)
-        for m in meta["methods"]:
-            runs = report["_curves"].get(m, {}).get(f)
-            if not runs:
-                continue
-            n = min(len(r["curve_error"]) for r in runs)
-            y = np.mean([np.maximum(r["curve_error"][:n], 1e-8) for r in runs], axis=0)
-            x = runs[0]["curve_nfev" if by_evals else "curve_iter"][:n]
-            ax.plot(x, y, label=m)
-        ax.set_yscale("log")
-        ax.set_xlabel("function evaluations" if by_evals else "iteration")
-        ax.set_ylabel("mean best error f - f*")
-        ax.set_title(f"CEC2017 {f}, D = {meta['dim']}, {meta['runs']} runs")
-        ax.legend(fontsize=8)
-        ax.grid(True, which="both", alpha=0.3)
-        fig.tight_layout()
-        buf = io.BytesIO()
-        fig.savefig(buf, format="png")
-        plt.close(fig)
-        written.append(atomic_write_bytes(folder / f"cec2017_{f}_D{meta['dim']}.png", buf.getvalue()))
-    return written
+from groundstation.cli.app import (
+    JobFailed,
+    UserError,
+    bench_app,
+    is_stdout,
+    write_png,
+    write_results,
+)
+from groundstation.cli.cmd_bench import experiment_errors, progress_bar
+from groundstation.experiments.batch import default_executor
+from groundstation.experiments.cec2017 import PAPER_METHODS
 
 
 @bench_app.command("cec2017")
@@ -203,9 +28,10 @@ def cec2017_cmd(
     functions: Annotated[str, typer.Option(help="e.g. 1,3-10 or all (F2 does not exist)")] = "all",
     dim: Annotated[int, typer.Option(help="10, 30, 50 or 100")] = 30,
     runs: Annotated[int, typer.Option(help="independent runs per method and function")] = 30,
-    iters: Annotated[int, typer.Option(help="iterations per run (the paper: 1000)")] = 1000,
+    iters: Annotated[int, typer.Option(help="equal iterations: iterations per run (the paper: 1000)")] = 1000,
     max_nfev: Annotated[int | None, typer.Option(
-        help="equal evaluation budget: each method gets the iterations whose full schedule fits "
+        "--max-nfev", "--budget",
+        help="equal evaluations: each method gets the iterations whose full schedule fits "
              "it (--iters is then ignored) and never evaluates more")] = None,
     pop: Annotated[int, typer.Option(help="population size")] = 30,
     seed: Annotated[int, typer.Option(help="root seed; run r uses default_rng(seed).spawn(runs)[r]")] = 0,
@@ -222,17 +48,17 @@ def cec2017_cmd(
     progress: Annotated[bool, typer.Option(help="progress bar on stderr")] = True,
 ) -> None:
     """Compare optimizers on official CEC2017: mean/std error, Friedman ranks, W/T/L."""
-    s = _settings(methods, functions, dim, runs, iters, max_nfev, pop, seed)
-    if executor not in EXECUTORS:
-        raise UserError(f"--executor must be one of {', '.join(EXECUTORS)}")
-    if executor == "dask" and not scheduler:
-        raise UserError("--executor dask needs --scheduler tcp://HOST:PORT")
-    if reference is not None and reference not in s.methods:
-        raise UserError(f"--reference {reference!r} is not among --methods")
+    from groundstation.experiments.cec2017 import (
+        cec_pngs,
+        cec_settings,
+        format_table,
+        run_experiment,
+    )
+
+    with experiment_errors():
+        s = cec_settings(methods, functions, dim, runs, iters, max_nfev, pop, seed)
     if runs_file is None and json not in (None, "-"):
         runs_file = Path(f"{json}.runs.jsonl")
-    if resume and runs_file is None:
-        raise UserError("--resume needs --runs-file or --json OUT")
     for p in (runs_file, Path(json) if json not in (None, "-") else None):
         if p is not None and not p.parent.is_dir():
             raise UserError(f"{p}: directory {p.parent} does not exist")
@@ -240,49 +66,25 @@ def cec2017_cmd(
             raise UserError(f"{p}: is a directory")
     if plot is not None and plot.exists() and not plot.is_dir():
         raise UserError(f"--plot {plot}: exists and is not a directory")
-    if not 0 < alpha < 1:
-        raise UserError(f"--alpha must be in (0, 1), got {alpha}")
-    try:
-        report = run_experiment(s, executor=executor, workers=workers, scheduler=scheduler,
-                                runs_file=runs_file, resume=resume, progress=progress,
-                                reference=reference, alpha=alpha)
-    except ValueError as e:  # e.g. a runs file written with other settings
-        raise UserError(str(e)) from None
-    except OSError as e:  # the runs file cannot be written (read-only place, full disk)
-        raise UserError(f"{e.filename or runs_file}: cannot write: {e.strerror or e}") from None
+    with experiment_errors():
+        try:
+            report = run_experiment(s, executor=executor, workers=workers, scheduler=scheduler,
+                                    runs_file=runs_file, resume=resume, progress=progress_bar(progress),
+                                    reference=reference, alpha=alpha)
+        except OSError as e:  # the runs file cannot be written (read-only place, full disk)
+            raise UserError(f"{e.filename or runs_file}: cannot write: {e.strerror or e}") from None
     table = format_table(report)
     if plot is not None:
         try:
-            write_plots(report, plot)
+            plot.mkdir(parents=True, exist_ok=True)
         except OSError as e:
             raise UserError(f"--plot {plot}: {e.strerror or e}") from None
-    curves = report.pop("_curves")
-    del curves
+        for name, png in cec_pngs(report).items():
+            write_png(plot / name, png, "--plot")
+    del report["_curves"]
     typer.echo(table, err=is_stdout(json))
     write_results(json, report)
     failed = report["_meta"]["failed_runs"]
     if failed:
         raise JobFailed(f"{failed} of {report['_meta']['tasks']} runs failed: "
                         + "; ".join(report["_meta"]["errors"]))
-
-
-def _settings(methods: str, functions: str, dim: int, runs: int, iters: int, max_nfev: int | None,
-              pop: int, seed: int) -> CecSettings:
-    ms = tuple(m.strip() for m in methods.split(",") if m.strip())
-    if not ms:
-        raise UserError("--methods is empty")
-    if len(set(ms)) != len(ms):
-        raise UserError("--methods lists a method twice")
-    for m in ms:
-        try:
-            parse_method(m)
-        except ValueError as e:
-            raise UserError(str(e).replace("unknown method", "--methods: unknown method")) from None
-    if dim not in cec2017.DIMS:
-        raise UserError(f"--dim must be one of {', '.join(map(str, cec2017.DIMS))}")
-    if runs < 1 or iters < 1 or pop < 4:
-        raise UserError("need --runs >= 1, --iters >= 1, --pop >= 4")
-    if max_nfev is not None and max_nfev < pop:
-        raise UserError("--max-nfev must be at least --pop")
-    return CecSettings(methods=ms, functions=parse_functions(functions), dim=dim, runs=runs,
-                       iters=iters, max_nfev=max_nfev, pop=pop, seed=seed)

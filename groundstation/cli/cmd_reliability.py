@@ -1,6 +1,6 @@
 """``uavplan bench reliability``: mission uploads against a hostile link and vehicle (issue 14).
 
-Runs :mod:`groundstation.reliability`'s fault settings (loss 0-30 %, duplicates,
+Runs :mod:`groundstation.experiments.reliability`'s fault settings (loss 0-30 %, duplicates,
 reordering, a vehicle that stops answering, one that reboots mid-flight, a second ground
 station) for ``--trials`` trials each and prints the fault table: completion rate, clean
 failures, time per upload and corrupted missions (a mission on the vehicle that is
@@ -14,7 +14,15 @@ from typing import Annotated
 
 import typer
 
-from groundstation.cli.app import bench_app, check_bench_outputs, fail, is_stdout, write_results
+from groundstation.cli.app import (
+    bench_app,
+    check_bench_outputs,
+    fail,
+    is_stdout,
+    write_results,
+)
+from groundstation.cli.cmd_bench import progress_bar
+from groundstation.experiments.errors import ExperimentFailed
 
 
 @bench_app.command("reliability")
@@ -31,35 +39,22 @@ def bench_reliability_cmd(
     progress: Annotated[bool, typer.Option("--progress/--no-progress", help="progress bar on stderr")] = True,
 ) -> None:
     """Fault table: uploads under loss, duplicates, reordering, stalls, reboots, two GCS."""
-    from groundstation import reliability as rel
-    from groundstation.batch import run_tasks
+    from groundstation.experiments import reliability as rel
 
-    names = rel.SETTING_NAMES if settings is None else tuple(s.strip() for s in settings.split(",") if s.strip())
-    if not names:
-        fail("--settings: give at least one setting")
-    for n in names:
-        if n not in rel.SETTING_NAMES:
-            fail(f"--settings: unknown setting {n!r}; choose from {', '.join(rel.SETTING_NAMES)}")
-    if executor not in ("serial", "local", "dask"):
-        fail(f"--executor: expected serial, local or dask, got {executor!r}")
-    check_bench_outputs(None, json)
-    cfg = rel.TrialConfig(items=items, scale=scale)
-    tasks = rel.make_tasks(list(names), trials, seed, config=cfg)
+    names = None if settings is None else tuple(s.strip() for s in settings.split(",") if s.strip())
+    # fail() (echo, then exit) rather than UserError: the tests drive this through CliRunner
     try:
-        results = run_tasks(tasks, rel.run_task, executor=executor, workers=workers,
-                            scheduler=scheduler, progress=progress, label="trial chunks")
-    except ValueError as e:
+        names = rel.check_settings(names)
+        check_bench_outputs(None, json)
+        cfg = rel.TrialConfig(items=items, scale=scale)
+        doc = rel.run_reliability(names, trials, seed, config=cfg, executor=executor, workers=workers,
+                                  scheduler=scheduler, progress=progress_bar(progress))
+    except ExperimentFailed as e:
+        fail(str(e), 1)
+    except ValueError as e:  # ExperimentInputError, or TrialConfig refusing a value
         fail(str(e))
-    failed = [r for r in results if not r.ok]
-    if failed:
-        fail(f"{len(failed)} of {len(results)} trial chunks crashed; first: "
-             f"{failed[0].key}: {failed[0].error}", 1)
-    trials_out = [t for r in results for t in r.value]
-    rows = rel.summarize(trials_out, list(names))
-    doc = {"settings": list(names), "trials_per_setting": trials, "items": items,
-           "scale": scale, "seed": seed, "table": rows, "trials": trials_out}
-    typer.echo(rel.format_table(rows), err=is_stdout(json))
+    typer.echo(rel.format_table(doc["table"]), err=is_stdout(json))
     write_results(json, doc)
-    corrupted = sum(r["corrupted"] for r in rows)
+    corrupted = sum(r["corrupted"] for r in doc["table"])
     if corrupted:
         fail(f"{corrupted} corrupted mission(s) on the vehicle", 1)

@@ -20,7 +20,7 @@ def load(ref: str | Path) -> Scenario:
 
 def resolve_executor(executor: str | None, scheduler: str | None) -> str:
     """``executor`` checked (default: local when there is more than one core)."""
-    from groundstation.batch import default_executor
+    from groundstation.experiments.batch import default_executor
 
     executor = executor or default_executor()
     if executor not in ("serial", "local", "dask"):

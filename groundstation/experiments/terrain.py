@@ -11,6 +11,7 @@ from typing import Any
 
 import numpy as np
 
+from groundstation.experiments.batch import Progress
 from groundstation.experiments.common import load, resolve_executor
 from groundstation.experiments.errors import ExperimentInputError
 from planners.benchmarks.budget import Budget
@@ -31,7 +32,7 @@ class TerrainSettings:
     planners: tuple[str, ...] = PAPER_PLANNERS
     runs: int = 30
     pop: int = 50
-    budget: Budget = field(default_factory=Budget)
+    budget: Budget = field(default_factory=lambda: Budget(iters=300))  # the paper's T
     waypoints: int | None = None
     encoding: str | None = None
     seed: int = 0
@@ -57,7 +58,7 @@ class TerrainTask:
     scenario: str  # bundled name or file path, loaded on the worker
     planner: str
     params: Any
-    seed: Any  # groundstation.batch.Seed
+    seed: Any  # groundstation.experiments.batch.Seed
 
 
 _SCENARIOS: dict[str, Scenario] = {}  # per worker process: each map is parsed once
@@ -161,11 +162,11 @@ def planner_params(settings: TerrainSettings, build: ParamsBuilder) -> dict[str,
 
 
 def run_terrain(settings: TerrainSettings, build_params: ParamsBuilder, *, executor: str | None = None,
-                workers: int | None = None, scheduler: str | None = None, progress: bool = False,
+                workers: int | None = None, scheduler: str | None = None, progress: Progress | None = None,
                 check_outputs: Callable[[], None] | None = None) -> TerrainReport:
     """Run the comparison; ``check_outputs`` is called once the input is known good,
     before the runs start (a front-end checks its output paths there)."""
-    from groundstation.batch import run_tasks, spawn_seeds
+    from groundstation.experiments.batch import run_tasks, spawn_seeds
 
     s = settings
     executor = resolve_executor(executor, scheduler)

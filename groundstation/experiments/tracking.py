@@ -11,6 +11,7 @@ import numpy as np
 
 from groundstation.experiments.common import load
 from groundstation.experiments.errors import ExperimentFailed, ExperimentInputError
+from planners.benchmarks.budget import Budget
 from planners.scenario import Scenario
 
 #: Fallback polylines for when the planner is not registered or fails: found once
@@ -72,7 +73,7 @@ def tracking_tables(seed: int, dt: float, scenarios: dict[str, tuple[str, ...]] 
     traj = TrajectoryParams(corner_slowdown=not at_speed)
     rng = np.random.default_rng(seed)
     out: dict[str, Any] = {"seed": seed, "dt": dt, "runs": runs, "at_speed": at_speed,
-                           "budget_rule": {"setting": "planner defaults", "iters": None, "max_nfev": None},
+                           "budget_rule": Budget().to_dict(),
                            "tables": {}}
     for planner, names in sets.items():
         table: dict[str, Any] = {}

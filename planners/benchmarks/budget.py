@@ -6,7 +6,9 @@ tables: every method gets ``iters``) or at **equal evaluations** (every method g
 ``max_nfev`` evaluations, initial swarm included, and its own ``max_iter``: the largest
 whose whole schedule fits, so the terms that depend on ``t / T`` -- inertia, AHAPSO's
 chaotic phase -- run their whole course). ``max_nfev`` is also handed to the optimizer
-as a hard cap.
+as a hard cap. Experiments that compare something else than optimizers (controllers,
+potential fields, OMPL planners under a time limit) run each planner with its own
+defaults, which is the third setting, ``planner-defaults``.
 
 :class:`Budget` is the one place where the setting becomes a method's ``max_iter``; every
 experiment reports :meth:`Budget.to_dict` with its results.
@@ -19,7 +21,7 @@ from typing import Any, Literal
 
 from planners.optimize import evals_per_iteration, method_names
 
-Setting = Literal["equal-iterations", "equal-evaluations"]
+Setting = Literal["equal-iterations", "equal-evaluations", "planner-defaults"]
 
 
 def iters_for_budget(method: str, pop: int, max_nfev: int, params: Any = None) -> int:
@@ -45,34 +47,43 @@ def iters_for_budget(method: str, pop: int, max_nfev: int, params: Any = None) -
 
 @dataclass(frozen=True, kw_only=True)
 class Budget:
-    """Equal iterations (``max_nfev=None``: every method runs ``iters``) or equal
-    evaluations (every method gets ``max_nfev``; ``iters`` is then unused)."""
+    """Equal evaluations (``max_nfev`` given: every method gets that many; ``iters`` is
+    unused), equal iterations (only ``iters``: every method runs that many), or neither
+    (every planner runs its own defaults)."""
 
-    iters: int = 300  # the paper's T (Table "Algorithm Parameters")
+    iters: int | None = None
     max_nfev: int | None = None
 
     def __post_init__(self) -> None:
-        if self.iters < 1:
+        if self.iters is not None and self.iters < 1:
             raise ValueError(f"iterations must be >= 1, got {self.iters}")
         if self.max_nfev is not None and self.max_nfev < 1:
             raise ValueError(f"evaluation budget must be >= 1, got {self.max_nfev}")
 
     @property
     def setting(self) -> Setting:
-        return "equal-iterations" if self.max_nfev is None else "equal-evaluations"
+        if self.max_nfev is not None:
+            return "equal-evaluations"
+        return "equal-iterations" if self.iters is not None else "planner-defaults"
 
-    def max_iter(self, method: str, pop: int, params: Any = None) -> int:
-        """The ``max_iter`` ``method`` with population ``pop`` gets under this budget."""
+    def max_iter(self, method: str, pop: int, params: Any = None) -> int | None:
+        """The ``max_iter`` ``method`` with population ``pop`` gets (None: its default).
+
+        Raises ValueError under equal evaluations when ``method`` is not an optimizer method.
+        """
         if self.max_nfev is None:
             return self.iters
         return iters_for_budget(method, pop, self.max_nfev, params)
 
     def describe(self) -> str:
-        if self.max_nfev is None:
+        if self.max_nfev is not None:
+            return f"equal evaluations: {self.max_nfev} per run"
+        if self.iters is not None:
             return f"equal iterations: {self.iters} per run"
-        return f"equal evaluations: {self.max_nfev} per run"
+        return "each planner's default budget"
 
     def to_dict(self) -> dict[str, Any]:
+        """What the report says: ``{"setting", "iters", "max_nfev"}`` (unused ones None)."""
         return {"setting": self.setting, "iters": self.iters if self.max_nfev is None else None,
                 "max_nfev": self.max_nfev}
 

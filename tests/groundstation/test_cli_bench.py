@@ -97,7 +97,7 @@ def test_bench_terrain_json_to_stdout():
 
 def test_ctrl_c_says_interrupted_and_exits_130():
     """Typer hands Ctrl-C back as exit code 130; the one line must still be printed."""
-    code = ("import groundstation.batch as b\n"
+    code = ("import groundstation.experiments.batch as b\n"
             "def stop(*a, **k):\n"
             "    raise KeyboardInterrupt\n"
             "b.run_tasks = stop\n"

@@ -11,7 +11,7 @@ from typer.testing import CliRunner
 
 import groundstation.cli  # noqa: F401
 from groundstation.cli.app import UserError, app
-from groundstation.cli.cmd_optim import CecSettings, run_experiment
+from groundstation.experiments.cec2017 import CecSettings, run_experiment
 
 runner = CliRunner()
 SMALL = ["bench", "cec2017", "--methods", "ahapso,pso,gwo", "--functions", "1,5", "--dim", "10",
@@ -101,8 +101,8 @@ def test_unwritable_outputs_are_bad_input_not_an_internal_error(tmp_path, runs_f
 def test_reduced_paper_comparison_d10():
     """The issue's reduced run: D = 10, 10 runs, F1, F4, F5, F10, F16, F22, F26, 1000 iterations,
     the paper's five methods; prints the table, Friedman ranks and W/T/L, whatever they say."""
-    from groundstation.batch import default_executor
-    from groundstation.cli.cmd_optim import format_table
+    from groundstation.experiments.batch import default_executor
+    from groundstation.experiments.cec2017 import format_table
 
     s = CecSettings(functions=(1, 4, 5, 10, 16, 22, 26), dim=10, runs=10)
     rep = run_experiment(s, executor=default_executor(), workers=2)

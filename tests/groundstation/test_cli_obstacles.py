@@ -9,7 +9,7 @@ from typer.testing import CliRunner
 
 import groundstation.cli  # noqa: F401
 from groundstation.cli.app import JobFailed, UserError, app
-from groundstation.cli.cmd_obstacles import aggregate, ahp_scores, format_tables
+from groundstation.experiments.obstacles import aggregate, ahp_scores, format_tables
 
 runner = CliRunner()
 

@@ -85,7 +85,7 @@ def test_ctrl_c_during_export_write(tmp_path, monkeypatch, ext, existing):
 def test_no_command_writes_a_file_directly():
     """Every file the CLI writes goes through groundstation.fileio (or the atomic
     recorder / the append-only batch results file)."""
-    allowed = {"groundstation/fileio.py", "groundstation/batch.py"}
+    allowed = {"groundstation/fileio.py", "groundstation/experiments/batch.py"}
     pattern = re.compile(r"\.write_text\(|\.write_bytes\(|open\([^)]*['\"][wax]b?['\"]|savefig\((?!buf)")
     offenders = []
     for f in sorted((ROOT / "groundstation").rglob("*.py")):
@@ -138,7 +138,7 @@ def test_sigint_during_bench_leaves_no_json(tmp_path):
 def test_sigint_during_upload_leaves_old_or_complete_new_mission(tmp_path):
     home = emulator.DEFAULT_HOME
     rng = np.random.default_rng(9)
-    from groundstation.reliability import random_mission
+    from groundstation.experiments.reliability import random_mission
 
     old = random_mission(rng, 5, (home.lat, home.lon))
     new = random_mission(rng, 400, (home.lat, home.lon))

@@ -14,7 +14,7 @@ import time
 import numpy as np
 import pytest
 
-from groundstation import reliability as rel
+from groundstation.experiments import reliability as rel
 from groundstation.link import LinkConfig, MissionTimeouts, Vehicle
 from groundstation.link.errors import LinkError, MissionError
 from groundstation.link.flight import fly
@@ -85,17 +85,21 @@ async def test_ctrl_c_mid_upload_leaves_the_old_mission_and_a_usable_vehicle():
         old, new = rel.random_mission(rng, 8, home), rel.random_mission(rng, 60, home)
         await v.mission.upload(old)
         task = asyncio.ensure_future(v.mission.upload(new))
-        t_end = time.monotonic() + 5.0
-        while not emu.missions.uploading and time.monotonic() < t_end:
+        t_end = time.monotonic() + 10.0
+        while ((emu.missions.upload_progress or (0, 0))[0] < 5
+               and time.monotonic() < t_end):
             await asyncio.sleep(0.005)
-        await asyncio.sleep(0.05)
-        assert emu.missions.uploading, "the upload should be under way"
+        progress = emu.missions.upload_progress
+        assert progress is not None and 5 <= progress[0] < 60, f"upload not half-way: {progress}"
         task.cancel()  # what Ctrl-C does to the running coroutine
         with pytest.raises(asyncio.CancelledError):
             await task
         assert compare_missions(old, list(emu.missions.items())) is None
         # the vehicle gives up on the abandoned transfer itself; a new upload then works
-        await asyncio.sleep(0.5)
+        t_end = time.monotonic() + 10.0
+        while emu.missions.uploading and time.monotonic() < t_end:
+            await asyncio.sleep(0.01)
+        assert not emu.missions.uploading, "the vehicle kept waiting for the abandoned upload"
         await v.mission.upload(new)
         assert compare_missions(new, list(emu.missions.items())) is None
     finally:

@@ -11,19 +11,22 @@ from __future__ import annotations
 import asyncio
 import json
 import os
+import queue
+import signal
 import socket
 import subprocess
 import sys
+import threading
 import time
 
 import numpy as np
 import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
+from groundstation.experiments.reliability import random_mission
 from groundstation.link import LinkConfig, MissionTimeouts, SigningKey, Vehicle
 from groundstation.link.errors import SigningError
 from groundstation.link.mission import compare_missions
-from groundstation.reliability import random_mission
 from missions import wpl
 from missions.mission import Mission
 
@@ -39,6 +42,16 @@ def leaks(text: str, key: SigningKey = KEY) -> bool:
     forms = {key.secret.hex(), key.secret.hex().upper(), repr(key.secret)[2:-1],
              key.secret.decode("latin-1")}
     return any(f in text for f in forms)
+
+
+async def until(predicate, timeout_s: float = 10.0) -> bool:
+    """Let the loop run until ``predicate`` holds (True) or ``timeout_s`` passes (False)."""
+    t_end = time.monotonic() + timeout_s
+    while not predicate():
+        if time.monotonic() > t_end:
+            return False
+        await asyncio.sleep(0.01)
+    return True
 
 
 async def signed_pair(vehicle_key: SigningKey | None = KEY, our_key: SigningKey | None = KEY):
@@ -105,9 +118,9 @@ async def test_emulator_refuses_unsigned_wrong_key_and_replayed_messages(caplog)
         before = emu.status().rejected
         # 1. unsigned, 2. wrong key, 3. the captured genuine message replayed
         send_raw(port, packed(clear_all(), key=None), packed(clear_all(), key=OTHER), *captured)
-        await asyncio.sleep(0.3)
+        assert await until(lambda: emu.status().rejected >= before + 2 + len(captured)), (
+            f"{emu.status().rejected - before} of {2 + len(captured)} refused")
         assert compare_missions(items, list(emu.missions.items())) is None, "a refused message acted"
-        assert emu.status().rejected >= before + 2 + len(captured)
         # the genuine ground station is not locked out by the forgeries
         await v.mission.clear()
         assert emu.missions.items() == ()
@@ -123,8 +136,9 @@ async def test_forged_future_timestamp_does_not_lock_out_the_ground_station():
         from groundstation.link.signing import signing_timestamp
 
         far = signing_timestamp() + 10**12  # ~4 months ahead, wrong key
+        before = emu.status().rejected
         send_raw(port, packed(clear_all(), key=OTHER, timestamp=far))
-        await asyncio.sleep(0.1)
+        assert await until(lambda: emu.status().rejected > before), "the forgery never arrived"
         items = random_mission(np.random.default_rng(1), 4, (emu.config.home.lat, emu.config.home.lon))
         await v.mission.upload(items)
         assert compare_missions(items, list(emu.missions.items())) is None
@@ -268,13 +282,31 @@ def test_cli_sitl_with_signing_keeps_the_key_out_of_its_status(tmp_path):
     p = subprocess.Popen([sys.executable, "-c", "from groundstation.cli.app import main; main()",
                           "sitl", "--listen", "udpin:127.0.0.1:0", "--signing-key", KEY.secret.hex(),
                           "--json"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    lines: queue.Queue[str] = queue.Queue()
+    reader = threading.Thread(target=lambda: [lines.put(x) for x in p.stdout], daemon=True)
+    reader.start()
     try:
-        time.sleep(3.0)
+        # the first status line comes once the vehicle is serving (the import alone may take
+        # seconds on a loaded machine); a second one shows it kept running with the key
+        first = lines.get(timeout=60)
+        second = lines.get(timeout=30)
+    except queue.Empty:
+        p.kill()
+        p.wait()
+        raise AssertionError(f"sitl printed no status; stderr: {p.stderr.read()[-2000:]}") from None
     finally:
-        p.send_signal(2)  # SIGINT: Ctrl-C
-        out, err = p.communicate(timeout=20)
-    assert p.returncode in (0, 130), err
-    assert out.strip(), "sitl printed no status"
+        if p.poll() is None:
+            p.send_signal(signal.SIGINT)  # Ctrl-C
+    try:
+        rc = p.wait(20)
+    finally:
+        if p.poll() is None:
+            p.kill()
+    reader.join(10)
+    err = p.stderr.read()
+    out = first + second + "".join(lines.get() for _ in range(lines.qsize()))
+    assert rc in (0, 130), err
+    assert json.loads(first)["addresses"] and json.loads(second)["addresses"]
     assert not leaks(out + err)
 
 

@@ -42,6 +42,8 @@ from typing import Any
 
 import numpy as np
 
+from groundstation.experiments.batch import Progress
+from groundstation.experiments.errors import ExperimentFailed, ExperimentInputError
 from missions.items import Cmd, MissionItem, MissionType
 
 #: Trial outcomes (what the vehicle holds afterwards).
@@ -117,13 +119,13 @@ class TrialConfig:
 
 @dataclass(frozen=True)
 class ReliabilityTask:
-    """A chunk of trials of one setting (picklable, for ``groundstation.batch.run_tasks``)."""
+    """A chunk of trials of one setting (picklable, for ``groundstation.experiments.batch.run_tasks``)."""
 
     key: str
     setting: str
     first_trial: int
     trials: int
-    seed: Any  # groundstation.batch.Seed
+    seed: Any  # groundstation.experiments.batch.Seed
     config: TrialConfig = field(default_factory=TrialConfig)
 
 
@@ -338,7 +340,7 @@ def run_task(task: ReliabilityTask) -> list[dict[str, Any]]:
 def make_tasks(settings: list[str], trials: int, seed: int, *, chunk: int = 50,
                config: TrialConfig | None = None) -> list[ReliabilityTask]:
     """Chunks of at most ``chunk`` trials per setting, each with its own spawned seed."""
-    from groundstation.batch import spawn_seeds
+    from groundstation.experiments.batch import spawn_seeds
 
     cfg = config or TrialConfig()
     plan = [(name, first, min(chunk, trials - first)) for name in settings
@@ -395,6 +397,48 @@ def format_table(rows: list[dict[str, Any]]) -> str:
     return "\n".join(lines)
 
 
+# ----------------------------------------------------------------------------- the experiment
+def check_settings(names: tuple[str, ...] | None) -> tuple[str, ...]:
+    """The settings to run (None: all of them), each a known one."""
+    if names is None:
+        return SETTING_NAMES
+    if not names:
+        raise ExperimentInputError("--settings: give at least one setting")
+    for n in names:
+        if n not in SETTING_NAMES:
+            raise ExperimentInputError(f"--settings: unknown setting {n!r}; choose from {', '.join(SETTING_NAMES)}")
+    return names
+
+
+def run_reliability(names: tuple[str, ...] | None, trials: int, seed: int, *, config: TrialConfig,
+                    executor: str = "serial", workers: int | None = None, scheduler: str | None = None,
+                    progress: Progress | None = None) -> dict[str, Any]:
+    """The fault table and every trial, as the JSON document ``bench reliability`` writes.
+
+    A crashed chunk of trials is :class:`ExperimentFailed` (the table would be incomplete);
+    corrupted missions are counted in the rows (``corrupted``), not raised.
+    """
+    from groundstation.experiments.batch import run_tasks
+
+    names = check_settings(names)
+    if executor not in ("serial", "local", "dask"):
+        raise ExperimentInputError(f"--executor: expected serial, local or dask, got {executor!r}")
+    tasks = make_tasks(list(names), trials, seed, config=config)
+    try:
+        results = run_tasks(tasks, run_task, executor=executor, workers=workers,
+                            scheduler=scheduler, progress=progress, label="trial chunks")
+    except ValueError as e:
+        raise ExperimentInputError(str(e)) from None
+    failed = [r for r in results if not r.ok]
+    if failed:
+        raise ExperimentFailed(f"{len(failed)} of {len(results)} trial chunks crashed; first: "
+                               f"{failed[0].key}: {failed[0].error}")
+    trials_out = [t for r in results for t in r.value]
+    rows = summarize(trials_out, list(names))
+    return {"settings": list(names), "trials_per_setting": trials, "items": config.items,
+            "scale": config.scale, "seed": seed, "table": rows, "trials": trials_out}
+
+
 __all__ = ["OUTCOMES", "SETTINGS", "SETTING_NAMES", "FaultSetting", "ReliabilityTask",
-           "TrialConfig", "classify", "format_table", "make_tasks", "random_mission",
-           "run_setting", "run_task", "setting", "summarize"]
+           "TrialConfig", "check_settings", "classify", "format_table", "make_tasks", "random_mission",
+           "run_reliability", "run_setting", "run_task", "setting", "summarize"]

@@ -8,7 +8,7 @@ runs give identical results.
 
 Results stream back as they complete:
 
-* a progress bar (rich, on stderr) shows runs done, failures, elapsed time and ETA;
+* a :class:`Progress` (the front-end's bar, for example) hears of every finished run;
 * with ``results_path`` every finished run is appended to a JSON-lines file at once
   (``{"key", "ok", "value", "error", "runtime_s"}`` per line, first line ``{"_meta": ...}``),
   so an interrupted experiment loses at most the runs in flight; ``resume=True`` reads the
@@ -169,45 +169,20 @@ class _Sink:
             self.f.close()
 
 
-class _Progress:
-    """A rich progress bar on stderr: done / total, failures, elapsed, ETA."""
+class Progress(Protocol):
+    """What a progress display is told: the start, each finished run, the end."""
 
-    def __init__(self, enabled: bool, total: int, done: int, label: str):
-        self.bar = None
-        self.failed = 0
-        if not enabled:
-            return
-        from rich.console import Console
-        from rich.progress import (
-            BarColumn,
-            MofNCompleteColumn,
-            Progress,
-            TextColumn,
-            TimeElapsedColumn,
-            TimeRemainingColumn,
-        )
+    def start(self, label: str, total: int, done: int) -> None: ...
 
-        self.bar = Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
-                            TextColumn("failed {task.fields[failed]}"), TimeElapsedColumn(),
-                            TextColumn("ETA"), TimeRemainingColumn(),
-                            console=Console(stderr=True), transient=False)
-        self.bar.start()
-        self.task = self.bar.add_task(label, total=total, completed=done, failed=0)
+    def advance(self, result: TaskResult) -> None: ...
 
-    def advance(self, r: TaskResult) -> None:
-        self.failed += not r.ok
-        if self.bar is not None:
-            self.bar.update(self.task, advance=1, failed=self.failed)
-
-    def close(self) -> None:
-        if self.bar is not None:
-            self.bar.stop()
+    def close(self) -> None: ...
 
 
 def run_tasks(tasks: Sequence[Any], fn: Callable[[Any], Any], *, executor: str = "serial",
               workers: int | None = None, scheduler: str | None = None,
               results_path: str | os.PathLike[str] | None = None, resume: bool = False,
-              meta: dict[str, Any] | None = None, progress: bool = True, label: str = "runs",
+              meta: dict[str, Any] | None = None, progress: Progress | None = None, label: str = "runs",
               on_result: Callable[[TaskResult], None] | None = None) -> list[TaskResult]:
     """Run ``fn(task)`` for every task; results in task order (see the module docstring).
 
@@ -223,7 +198,7 @@ def run_tasks(tasks: Sequence[Any], fn: Callable[[Any], Any], *, executor: str =
     results_path, resume, meta
         Incremental JSON-lines file; resume from it; settings that must match to resume.
     progress, label
-        Show a progress bar on stderr.
+        Told of the start (with ``label``), every finished run and the end.
     on_result
         Called in this process with each result as it arrives (TUI, logging).
     """
@@ -248,13 +223,15 @@ def run_tasks(tasks: Sequence[Any], fn: Callable[[Any], Any], *, executor: str =
         done = {k: r for k, r in old.items() if r.ok and k in set(keys)}
     todo = [t for t in tasks if t.key not in done]
     sink = _Sink(path, _jsonable(meta) if meta is not None else None, append=resume)
-    bar = _Progress(progress, len(tasks), len(done), label)
+    if progress is not None:
+        progress.start(label, len(tasks), len(done))
     results = dict(done)
 
     def collect(r: TaskResult) -> None:
         results[r.key] = r
         sink.add(r)
-        bar.advance(r)
+        if progress is not None:
+            progress.advance(r)
         if on_result is not None:
             on_result(r)
 
@@ -267,7 +244,8 @@ def run_tasks(tasks: Sequence[Any], fn: Callable[[Any], Any], *, executor: str =
         else:
             _run_dask(todo, fn, collect, executor, workers, scheduler)
     finally:
-        bar.close()
+        if progress is not None:
+            progress.close()
         sink.close()
     return [results[k] for k in keys]
 
