@@ -142,7 +142,11 @@ def emit_json(obj: Any) -> None:
 
 def main() -> None:
     """Console entry point: run the app, turning expected errors into one line."""
-    import groundstation.cli  # noqa: F401  (registers every command module)
+    try:
+        import groundstation.cli  # noqa: F401  (registers every command module)
+    except KeyboardInterrupt:  # Ctrl-C while the command modules load: the same line as later
+        typer.echo("interrupted", err=True)
+        sys.exit(130)
     from groundstation.console import quiet_float_warnings
 
     quiet_float_warnings()

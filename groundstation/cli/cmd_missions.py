@@ -14,12 +14,10 @@ scenario, bad option, unwritable output) with one ``error: ...`` line.
 
 from __future__ import annotations
 
-from dataclasses import replace
 from enum import StrEnum
 from pathlib import Path
 from typing import Annotated, Any
 
-import numpy as np
 import typer
 
 from groundstation.cli.app import app, emit_json, fail
@@ -27,18 +25,12 @@ from groundstation.fileio import atomic_write_text
 from missions import formats, pathfile
 from missions.convert import (
     MissionOptions,
-    flown_path,
     geodetic_to_enu,
-    launch_point,
     mission_to_path,
-    path_to_mission,
 )
-from missions.fence import FenceOptions, fence_items, rally_items
 from missions.items import Cmd, MissionItem
 from missions.mission import Mission, MissionFileError
 from missions.scenarios import ScenarioError, load_scenario
-from missions.simplify import simplify_path
-from planners.geometry import first_collision
 from planners.scenario import Scenario
 
 
@@ -98,72 +90,24 @@ def item_json(it: MissionItem) -> dict[str, Any]:
 def export_mission(path_file: Path, *, fmt: str, scenario_ref: str | None,
                    options: MissionOptions, simplify: float | None, fence: bool | None,
                    rally: bool, min_clearance: float = 0.0) -> tuple[str, Mission, dict[str, Any]]:
-    """Text of the mission file and a summary (bad input -> one-line exit 2)."""
+    """Text of the mission file and a summary (``groundstation.pipeline.build``; bad input
+    -> one-line exit 2). The path's status is recomputed against its scenario."""
+    from groundstation.pipeline import PipelineError, build, opening
+
     try:
-        doc = pathfile.loads(_read(path_file))
-    except pathfile.PathFileError as e:
-        fail(f"{path_file}: {e}")
-    ref = scenario_ref or doc.scenario
-    if not ref:
-        fail(f"{path_file}: the path file names no scenario; give --scenario")
-    sc = _scenario(ref)
-    path = np.asarray(doc.waypoints, dtype=float)
-    summary: dict[str, Any] = {"scenario": sc.name, "format": fmt, "waypoints_in": len(path)}
-    warnings: list[str] = []
-    if doc.status == "failed":
-        warnings.append(f"the path file's status is 'failed' ({doc.reason or 'no reason given'})")
-    hit = first_collision(sc, path)
-    if hit is not None:
-        warnings.append(f"the path collides on leg {hit[0]} near "
-                        f"({hit[1][0]:.1f}, {hit[1][1]:.1f}, {hit[1][2]:.1f})")
-    if min_clearance and simplify is None:
-        fail("--min-clearance only applies with --simplify")
-    if simplify is not None:
-        try:
-            res = simplify_path(sc, path, simplify, clearance_m=min_clearance)
-        except ValueError as e:
-            fail(f"--simplify: {e}")
-        path = res.path
-        summary["simplify"] = {"tolerance_m": simplify, "waypoints_before": res.n_before,
-                               "waypoints_after": res.n_after,
-                               "max_deviation_m": res.max_deviation_m,
-                               "collision_free": res.collision_free}
-    try:
-        n_items_full = len(path_to_mission(sc, np.asarray(doc.waypoints), options).items)
-        mission = path_to_mission(sc, path, options)
-    except ValueError as e:  # e.g. a waypoint no MISSION_ITEM_INT can carry
-        fail(f"{path_file}: {e}")
-    flown = flown_path(sc, mission)
-    flown_hit = None if hit is not None else first_collision(sc, flown)  # one is enough
-    if flown_hit is not None:
-        leg, p = flown_hit
-        what = ("the takeoff climb" if leg == 0 else
-                "the landing descent" if leg == len(flown) - 2 and options.end == "land"
-                else f"leg {leg}")
-        warnings.append(f"the mission collides on {what} near ({p[0]:.1f}, {p[1]:.1f}, {p[2]:.1f})")
-    want_fence = fmt != "wpl" if fence is None else fence
-    if want_fence and fmt == "wpl":
-        fail("--fence: a .waypoints file holds mission items only; use --format plan")
-    if rally and fmt == "wpl":
-        fail("--rally: a .waypoints file holds mission items only; use --format plan")
-    if want_fence:
-        fr = fence_items(sc, path=path, options=FenceOptions())
-        mission = replace(mission, fence=fr.items)
-        if fr.overflown:
-            summary["fence_overflown_cylinders"] = list(fr.overflown)
-    if rally:
-        # Rally points over the launch point and the goal, at the path's altitudes there.
-        mission = replace(mission, rally=rally_items(sc, path[[0, -1]],
-                                                     home_local=launch_point(sc, path)))
-    try:
-        text = formats.dumps(mission, fmt, scenario=sc)
-    except ValueError as e:
+        op = opening.open_path_file(path_file, scenario=scenario_ref)
+        opts = build.BuildOptions(mission=options, simplify_m=simplify, min_clearance_m=min_clearance,
+                                  fence=fence, rally=rally)
+        built = build.build_mission(op.scenario, op.path, opts, fmt=fmt, source=str(path_file))
+        text = build.export_text(built, fmt, op.scenario)
+    except PipelineError as e:
         fail(str(e))
-    summary.update({"waypoints_out": len(path), "items_before": n_items_full,
-                    "items": len(mission.items), "fence_items": len(mission.fence),
-                    "rally_items": len(mission.rally), "frame": options.frame,
-                    "end": options.end, "home": list(mission.home), "warnings": warnings})
-    return text, mission, summary
+    summary = {"format": fmt, **built.summary}
+    r = op.result
+    if r is not None and r.status != "exact":  # recomputed: the file's own status is not trusted
+        summary["warnings"] = [f"the path's status on {op.scenario.name} is '{r.status}' ({r.reason})",
+                               *summary["warnings"]]
+    return text, built.mission, summary
 
 
 @app.command("export")
@@ -195,20 +139,23 @@ def export_cmd(
     json: Annotated[bool, typer.Option("--json", help="JSON summary on stdout")] = False,
 ) -> None:
     """Export a planned path as a MAVLink mission file (.waypoints, .plan or .kml)."""
+    from groundstation.pipeline import PipelineError, build
+
     try:
-        name = formats.format_for(out, fmt.value if fmt else None)
-    except ValueError as e:
-        fail(str(e))
-    try:
-        options = MissionOptions(frame=frame.value, end=end.value, speed_mps=speed,
-                                 acceptance_radius_m=acceptance_radius, hold_s=hold,
-                                 int_frames=int_frames)
-    except ValueError as e:
+        name = build.export_format(out, fmt.value if fmt else None)
+        options = build.mission_options(frame=frame.value, end=end.value, speed_mps=speed,
+                                        acceptance_radius_m=acceptance_radius, hold_s=hold,
+                                        int_frames=int_frames)
+        target = build.output_target(out)
+    except PipelineError as e:
         fail(str(e))
     text, _, summary = export_mission(path, fmt=name, scenario_ref=scenario, options=options,
                                       simplify=simplify, fence=fence, rally=rally,
                                       min_clearance=min_clearance)
-    _write(out, text)
+    try:
+        build.write_output(target, text)
+    except PipelineError as e:
+        fail(str(e))
     summary["out"] = str(out)
     if json:
         emit_json(summary)

@@ -1,11 +1,13 @@
-"""``uavplan upload``, ``download`` and ``fly``: the ground-station link on the command line.
+"""``uavplan upload``, ``start``, ``download`` and ``fly``: the vehicle on the command line.
 
-Registered on the app by :mod:`groundstation.cli.cmd_vehicle`. Mission files
-(``.waypoints``, ``.plan``) are uploaded as they are; a path file (``.json`` from
-``uavplan plan --json``) is exported to a mission and checked for flyability against its
-scenario first (refused with the reason unless ``--force``). Exit codes: 0 done,
-1 the link or the vehicle failed the job (or the path was refused), 2 bad input,
-130 ``fly`` stopped by Ctrl-C (the vehicle left in RTL or hold).
+Thin over :mod:`groundstation.pipeline`: a path file (``.json`` from ``uavplan plan``) is
+built into a mission (fence on; ``--rally``, ``--simplify``, ``--end``, ``--frame``,
+``--speed`` as for ``export``); a mission file (``.waypoints``, ``.plan``) is taken as it
+is and checked against ``--scenario`` when given ("unchecked: no scenario" otherwise).
+The pipeline's gate runs before the upload and again before arming; a refusal names the
+first reason and exits 1, ``--force`` overrides it. Exit codes: 0 done, 1 refused or the
+link or the vehicle failed the job, 2 bad input, 130 ``fly`` stopped by Ctrl-C (the
+vehicle left in RTL or hold).
 """
 
 from __future__ import annotations
@@ -26,6 +28,7 @@ from groundstation.cli.app import JobFailed, UserError, emit_json, make_rng
 from groundstation.link.errors import ConnectionUrlError, LinkError, SigningError
 from groundstation.link.signing import ENV_VAR, SigningKey, resolve_key
 from groundstation.link.telemetry import VehicleStatus
+from groundstation.pipeline import PipelineError, Refused
 from groundstation.rerun_log.cli import RerunOpt, RerunSpawnOpt, check_path, recording
 
 ConnectOpt = Annotated[str, typer.Option("--connect", help="udpin:HOST:PORT, udpout:HOST:PORT, "
@@ -35,70 +38,90 @@ KeyOpt = Annotated[str | None, typer.Option(
 JsonOpt = Annotated[bool, typer.Option("--json", help="JSON summary on stdout")]
 TimeoutOpt = Annotated[float, typer.Option("--timeout", min=0.001, max=1e6,
                                            help="seconds to wait for the vehicle's heartbeat")]
-ForceOpt = Annotated[bool, typer.Option("--force", help="upload a path even if the flyability check refuses it")]
+ForceOpt = Annotated[bool, typer.Option("--force", help="go ahead although the pre-flight gate refuses")]
 ScenarioOpt = Annotated[str | None, typer.Option(
-    "--scenario", help="scenario of a path file (default: the one the file names)")]
+    "--scenario", help="scenario to check the mission against (default: the one a path file names)")]
 SeedOpt = Annotated[int, typer.Option("--seed", help="seed of the flyability simulation (disturbances)")]
+RallyOpt = Annotated[bool, typer.Option("--rally", help="path files: rally points at launch and goal")]
+FenceOpt = Annotated[bool, typer.Option("--fence/--no-fence", help="path files: geofence from the scenario")]
+SimplifyOpt = Annotated[float | None, typer.Option(
+    "--simplify", metavar="TOL", help="path files: drop waypoints within TOL m while every leg stays clear")]
+EndOpt = Annotated[str, typer.Option("--end", help="path files: end action, land or rtl")]
+FrameOpt = Annotated[str, typer.Option("--frame", help="path files: relative, amsl or terrain")]
+SpeedOpt = Annotated[float | None, typer.Option(
+    "--speed", help="path files: DO_CHANGE_SPEED m/s (default: the scenario's cruise speed; 0: none)")]
+LaunchTolOpt = Annotated[float, typer.Option(
+    "--launch-tolerance", help="m the vehicle may stand from the mission's launch point")]
+EnduranceOpt = Annotated[float, typer.Option(
+    "--endurance", help="s a full battery flies (the gate's battery check)")]
 
 
 @dataclass(frozen=True, kw_only=True)
 class Source:
-    """What was loaded: the mission and, for a path file, the flyability verdict."""
+    """What was loaded and checked: the pipeline's mission check and how it was made."""
 
-    mission: Any  # missions.mission.Mission
+    check: Any  # groundstation.pipeline.MissionCheck
     kind: str  # "mission" | "path"
-    scenario: Any = None  # planners.scenario.Scenario for path files
-    checked: bool = False
-    refused: str = ""
-    forced: bool = False
+
+    @property
+    def mission(self) -> Any:
+        return self.check.mission
+
+    @property
+    def scenario(self) -> Any:
+        return self.check.scenario
 
 
-def load_source(path: Path, *, scenario: str | None, force: bool, seed: int) -> Source:
-    """Read a mission or path file; run the flyability check on a path (UserError on bad input)."""
-    try:
-        text = path.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as e:
-        raise UserError(f"{path}: cannot read: {getattr(e, 'strerror', None) or e}") from None
-    if path.suffix.lower() == ".json":
-        return _load_path(path, text, scenario=scenario, force=force, seed=seed)
-    from missions import formats
-    from missions.mission import MissionFileError
-
-    try:
-        fmt = formats.format_for(path)
-        mission = formats.loads(text, fmt)
-    except (ValueError, MissionFileError) as e:
-        raise UserError(f"{path}: {e}" if str(path) not in str(e) else str(e)) from None
-    if not mission.items and not mission.fence and not mission.rally:
-        raise UserError(f"{path}: the file holds no mission items")
-    return Source(mission=mission, kind="mission")
-
-
-def _load_path(path: Path, text: str, *, scenario: str | None, force: bool, seed: int) -> Source:
-    from groundstation.link.preflight import check_path
-    from missions import pathfile
-    from missions.scenarios import ScenarioError, load_scenario
+def load_source(path: Path, *, scenario: str | None, seed: int, rally: bool = False, fence: bool = True,
+                simplify: float | None = None, end: str = "land", frame: str = "relative",
+                speed: float | None = None) -> Source:
+    """Open a path or mission file and check it (bad input: UserError)."""
+    from groundstation.pipeline import build, check_mission, opening
 
     try:
-        doc = pathfile.loads(text)
-    except ValueError as e:
-        raise UserError(f"{path}: {e}") from None
-    ref = scenario or doc.scenario
-    if not ref:
-        raise UserError(f"{path}: the path file names no scenario; give --scenario")
-    try:
-        sc = load_scenario(ref)
-    except ScenarioError as e:
+        kind = opening.file_kind(path)
+        if kind == "path":
+            op = opening.open_path_file(path, scenario=scenario)
+            opts = build.BuildOptions(mission=build.mission_options(frame=frame, end=end, speed_mps=speed),
+                                      simplify_m=simplify, fence=fence, rally=rally)
+            built = build.build_mission(op.scenario, op.path, opts, source=str(path))
+            chk = check_mission(built.mission, scenario=op.scenario, path=built.path, rng=make_rng(seed),
+                                source=str(path))
+        else:
+            op = opening.open_mission_file(path, scenario=scenario)
+            sc = op.scenario if op.checked_against != "none" else None
+            chk = check_mission(op.mission, scenario=sc, rng=make_rng(seed), source=str(path))
+    except PipelineError as e:
         raise UserError(str(e)) from None
+    return Source(check=chk, kind=kind if kind == "path" else "mission")
+
+
+def _limits(launch_tolerance: float, endurance: float) -> Any:
+    from groundstation.pipeline import GateLimits
+
     try:
-        pre = check_path(sc, doc.waypoints, rng=make_rng(seed))
+        return GateLimits(launch_tolerance_m=launch_tolerance, battery_endurance_s=endurance)
     except ValueError as e:
-        raise UserError(f"{path}: {e}") from None
-    refused = "" if pre.ok else pre.reason
-    if refused and not force:
-        raise JobFailed(f"{path}: refused: {refused} (scenario {sc.name}); --force uploads it anyway")
-    return Source(mission=pre.mission, kind="path", scenario=sc, checked=True, refused=refused,
-                  forced=bool(refused))
+        raise UserError(str(e)) from None
+
+
+def _precheck(file: Path, src: Source, force: bool, stage: str) -> None:
+    """The mission's own reasons refuse before any vehicle is reached (same words as the
+    gate gives later)."""
+    from groundstation.pipeline import gate
+
+    v = gate(src.check, stage="upload", force=force)
+    if not v.allowed:
+        raise JobFailed(f"{file}: {v.refusal()}; --force goes ahead anyway")
+
+
+def _warn_forced(file: Path, verdict: Any) -> None:
+    """A forced verdict and the unchecked note (a mission of no known scenario) as warnings."""
+    if verdict.stage == "upload" or not verdict.forced:
+        for note in verdict.notes:
+            typer.echo(f"warning: {file}: {note}", err=True)
+    if verdict.forced:
+        typer.echo(f"warning: {file}: {verdict.stage} forced (--force) despite: {verdict.reason}", err=True)
 
 
 def _key(signing_key: str | None) -> SigningKey | None:
@@ -108,12 +131,14 @@ def _key(signing_key: str | None) -> SigningKey | None:
         raise UserError(str(e)) from None
 
 
-def _run(coro_fn: Callable[[], Any]) -> Any:
-    """Run a coroutine; link errors become one-line errors with the right exit code."""
+def _run(file: Path, coro_fn: Callable[[], Any]) -> Any:
+    """Run a coroutine; link errors and refusals become one-line errors with their exit code."""
     try:
         return asyncio.run(coro_fn())
     except ConnectionUrlError as e:
         raise UserError(str(e)) from None
+    except Refused as e:
+        raise JobFailed(f"{file}: {e.verdict.refusal()}; --force goes ahead anyway") from None
     except LinkError as e:
         raise JobFailed(str(e)) from None
 
@@ -132,21 +157,6 @@ def _progress(enabled: bool) -> Callable[[str, int, int], None] | None:
     return show
 
 
-async def _upload_lists(vehicle: Any, mission: Any, *, verify: bool,
-                        progress: Callable[[str, int, int], None] | None) -> list[Any]:
-    from missions.items import MissionType
-
-    reports = []
-    for mtype, items in ((MissionType.FENCE, mission.fence), (MissionType.RALLY, mission.rally),
-                         (MissionType.MISSION, mission.items)):
-        if items:
-            reports.append(await vehicle.mission.upload(items, mission_type=mtype, verify=verify,
-                                                        progress=progress))
-    if progress is not None:
-        sys.stderr.write("\n")
-    return reports
-
-
 # -- commands ---------------------------------------------------------------------------
 def upload_cmd(
     file: Annotated[Path, typer.Argument(help="mission (.waypoints, .plan) or path file (.json)")],
@@ -156,31 +166,43 @@ def upload_cmd(
     force: ForceOpt = False,
     scenario: ScenarioOpt = None,
     seed: SeedOpt = 0,
+    rally: RallyOpt = False,
+    fence: FenceOpt = True,
+    simplify: SimplifyOpt = None,
+    end: EndOpt = "land",
+    frame: FrameOpt = "relative",
+    speed: SpeedOpt = None,
+    launch_tolerance: LaunchTolOpt = 5.0,
+    endurance: EnduranceOpt = 1200.0,
     timeout: TimeoutOpt = 5.0,
     json: JsonOpt = False,
 ) -> None:
-    """Upload a mission (with fence and rally) and verify it by reading it back."""
+    """Upload a mission (with fence and rally) through the pre-flight gate, verified by read-back."""
+    from groundstation.link.mission_protocol import type_name
     from groundstation.link.vehicle import Vehicle
+    from groundstation.pipeline import vehicle as ops
 
     key = _key(signing_key)
-    src = load_source(file, scenario=scenario, force=force, seed=seed)
-    if src.forced:
-        typer.echo(f"warning: uploading a refused path (--force): {src.refused}", err=True)
+    limits = _limits(launch_tolerance, endurance)
+    src = load_source(file, scenario=scenario, seed=seed, rally=rally, fence=fence, simplify=simplify,
+                      end=end, frame=frame, speed=speed)
+    _precheck(file, src, force, "upload")
 
-    async def go() -> list[Any]:
+    async def go() -> Any:
         async with await Vehicle.connect(connect, signing_key=key, timeout_s=timeout) as v:
-            return await _upload_lists(v, src.mission, verify=not no_verify,
-                                       progress=_progress(not json and sys.stderr.isatty()))
+            return await ops.upload(v, src.check, force=force, limits=limits, verify=not no_verify,
+                                    progress=_progress(not json and sys.stderr.isatty()))
 
-    reports = _run(go)
+    up = _run(file, go)
+    if sys.stderr.isatty() and not json:
+        sys.stderr.write("\n")
+    _warn_forced(file, up.verdict)
     if json:
-        emit_json({"file": str(file), "kind": src.kind, "checked": src.checked,
-                   "forced": src.forced, "refused": src.refused,
-                   "uploads": [asdict(r) for r in reports]})
+        emit_json({"file": str(file), "kind": src.kind, "checked": src.check.checked,
+                   "forced": up.verdict.forced, "refused": up.verdict.reason,
+                   "notes": list(up.verdict.notes), "uploads": [asdict(r) for r in up.reports]})
         return
-    for r in reports:
-        from groundstation.link.mission_protocol import type_name
-
+    for r in up.reports:
         how = "verified by read-back" if r.verified else "not verified (--no-verify)"
         typer.echo(f"uploaded {r.count} {type_name(r.mission_type)} items in {r.upload_s:.2f} s, "
                    f"{how}; {r.retries} resends")
@@ -194,9 +216,9 @@ def download_cmd(
     json: JsonOpt = False,
 ) -> None:
     """Download the vehicle's mission, fence and rally points into a mission file."""
-    from groundstation.fileio import atomic_write_text
     from groundstation.link.errors import MissionAckError
     from groundstation.link.vehicle import Vehicle
+    from groundstation.pipeline.build import output_target, write_output
     from missions import formats
     from missions.items import MissionType
     from missions.mission import Mission
@@ -204,12 +226,11 @@ def download_cmd(
     key = _key(signing_key)
     try:
         fmt = formats.format_for(out)
-    except ValueError as e:
+        if fmt not in formats.READABLE:
+            raise PipelineError(f"{out}: download writes {', '.join(formats.READABLE)} files, not {fmt}")
+        output_target(out)
+    except (ValueError, PipelineError) as e:
         raise UserError(str(e)) from None
-    if fmt not in formats.READABLE:
-        raise UserError(f"{out}: download writes {', '.join(formats.READABLE)} files, not {fmt}")
-    if not out.parent.is_dir() and str(out.parent):
-        raise UserError(f"{out}: directory {out.parent} does not exist")
 
     async def go() -> tuple[Any, dict[str, int]]:
         async with await Vehicle.connect(connect, signing_key=key, timeout_s=timeout) as v:
@@ -227,11 +248,11 @@ def download_cmd(
         return mission, {"mission": len(mission.items), "fence": len(mission.fence),
                          "rally": len(mission.rally)}
 
-    mission, counts = _run(go)
+    mission, counts = _run(out, go)
     try:
-        atomic_write_text(out, formats.dumps(mission, fmt))
-    except OSError as e:
-        raise UserError(f"{out}: cannot write: {e.strerror or e}") from None
+        write_output(out, formats.dumps(mission, fmt))
+    except PipelineError as e:
+        raise UserError(str(e)) from None
     if json:
         emit_json({"out": str(out), "format": fmt, "home": list(mission.home), **counts})
     else:
@@ -241,19 +262,16 @@ def download_cmd(
 
 async def _home(v: Any) -> tuple[float, float, float]:
     """HOME_POSITION (asked for with REQUEST_MESSAGE), else the current position."""
+    from pymavlink.dialects.v20 import common as mavlink
+
     with v.conn.subscribe(("HOME_POSITION",)) as sub:
         with contextlib.suppress(LinkError):
-            await v.action.long(512, 242)  # MAV_CMD_REQUEST_MESSAGE, HOME_POSITION
+            await v.action.long(mavlink.MAV_CMD_REQUEST_MESSAGE, mavlink.MAVLINK_MSG_ID_HOME_POSITION)
         m = await sub.get(1.0)
     if m is not None:
         return (m.latitude / 1e7, m.longitude / 1e7, m.altitude / 1000.0)
     p = v.telemetry.status.position
     return (p.lat_deg, p.lon_deg, p.alt_amsl_m) if p is not None else (0.0, 0.0, 0.0)
-
-
-#: Extra telemetry listeners for ``fly`` (factories called with the parsed options); the
-#: Rerun logger adds itself here for ``--rerun``.
-FLY_LISTENERS: list[Callable[[dict[str, Any]], Callable[[VehicleStatus], None] | None]] = []
 
 
 def fly_cmd(
@@ -265,6 +283,14 @@ def fly_cmd(
     force: ForceOpt = False,
     scenario: ScenarioOpt = None,
     seed: SeedOpt = 0,
+    rally: RallyOpt = False,
+    fence: FenceOpt = True,
+    simplify: SimplifyOpt = None,
+    end: EndOpt = "land",
+    frame: FrameOpt = "relative",
+    speed: SpeedOpt = None,
+    launch_tolerance: LaunchTolOpt = 5.0,
+    endurance: EnduranceOpt = 1200.0,
     speedup: Annotated[float, typer.Option("--speedup", help="built-in emulator: simulated "
                                            "seconds per second")] = 1.0,
     safe: Annotated[str, typer.Option("--safe", help="what Ctrl-C leaves the vehicle doing: "
@@ -277,9 +303,52 @@ def fly_cmd(
     rerun: RerunOpt = None,
     rerun_spawn: RerunSpawnOpt = False,
 ) -> None:
-    """Upload, arm, start and follow a mission until landed (Ctrl-C: RTL or hold)."""
-    from groundstation.link.flight import fly, format_status
+    """Upload, arm, start and follow a mission until landed, through the pre-flight gate."""
+    _fly(file, connect=connect, signing_key=signing_key, no_verify=no_verify, force=force,
+         scenario=scenario, seed=seed, build={"rally": rally, "fence": fence, "simplify": simplify,
+                                               "end": end, "frame": frame, "speed": speed},
+         limits=_limits(launch_tolerance, endurance), speedup=speedup, safe=safe, timeout=timeout,
+         max_flight=max_flight, json=json, rerun=rerun, rerun_spawn=rerun_spawn, upload=True)
+
+
+def start_cmd(
+    file: Annotated[Path, typer.Argument(help="the mission (.waypoints, .plan) or path file (.json) "
+                                        "that should be aboard")],
+    connect: ConnectOpt,
+    signing_key: KeyOpt = None,
+    force: ForceOpt = False,
+    scenario: ScenarioOpt = None,
+    seed: SeedOpt = 0,
+    rally: RallyOpt = False,
+    fence: FenceOpt = True,
+    simplify: SimplifyOpt = None,
+    end: EndOpt = "land",
+    frame: FrameOpt = "relative",
+    speed: SpeedOpt = None,
+    launch_tolerance: LaunchTolOpt = 5.0,
+    endurance: EnduranceOpt = 1200.0,
+    safe: Annotated[str, typer.Option("--safe", help="what Ctrl-C leaves the vehicle doing: "
+                                      "rtl or hold")] = "rtl",
+    timeout: TimeoutOpt = 5.0,
+    max_flight: Annotated[float | None, typer.Option(
+        "--max-flight", min=0.001, help="stop watching after this many seconds")] = None,
+    json: JsonOpt = False,
+) -> None:
+    """Arm and start the mission aboard (it must equal FILE's, read back) and follow it."""
+    _fly(file, connect=connect, signing_key=signing_key, no_verify=False, force=force,
+         scenario=scenario, seed=seed, build={"rally": rally, "fence": fence, "simplify": simplify,
+                                               "end": end, "frame": frame, "speed": speed},
+         limits=_limits(launch_tolerance, endurance), speedup=1.0, safe=safe, timeout=timeout,
+         max_flight=max_flight, json=json, rerun=None, rerun_spawn=False, upload=False)
+
+
+def _fly(file: Path, *, connect: str | None, signing_key: str | None, no_verify: bool, force: bool,
+         scenario: str | None, seed: int, build: dict[str, Any], limits: Any, speedup: float, safe: str,
+         timeout: float, max_flight: float | None, json: bool, rerun: Any, rerun_spawn: bool,
+         upload: bool) -> None:
+    from groundstation.link.flight import format_status
     from groundstation.link.vehicle import Vehicle
+    from groundstation.pipeline import vehicle as ops
 
     if safe not in ("rtl", "hold"):
         raise UserError(f"--safe must be rtl or hold, not {safe!r}")
@@ -287,14 +356,13 @@ def fly_cmd(
         raise UserError("--speedup must be > 0")
     check_path(rerun)
     key = _key(signing_key)
-    src = load_source(file, scenario=scenario, force=force, seed=seed)
-    if src.forced:
-        typer.echo(f"warning: flying a refused path (--force): {src.refused}", err=True)
-    opts = {"file": file, "connect": connect, "json": json}
-    extra = [cb for f in FLY_LISTENERS if (cb := f(opts)) is not None]
+    src = load_source(file, scenario=scenario, seed=seed, **build)
+    _precheck(file, src, force, "upload" if upload else "start")
+    extra: list[Callable[[VehicleStatus], None]] = []
     tty = sys.stderr.isatty()
     total = len(src.mission.items)
     last = [0.0]
+    verdicts: list[Any] = []
 
     def show(s: VehicleStatus) -> None:
         for cb in extra:
@@ -309,6 +377,10 @@ def fly_cmd(
         sys.stderr.write(f"\r{line}\x1b[K" if tty else line + "\n")
         sys.stderr.flush()
 
+    def on_verdict(v: Any) -> None:
+        verdicts.append(v)
+        _warn_forced(file, v)
+
     async def go() -> Any:
         stop = asyncio.Event()
         loop = asyncio.get_running_loop()
@@ -316,7 +388,9 @@ def fly_cmd(
             loop.add_signal_handler(signal.SIGINT, stop.set)
         async with contextlib.AsyncExitStack() as stack:
             if connect is None:
-                url: str = await stack.enter_async_context(_builtin_emulator(src, speedup, key))
+                url: str = await stack.enter_async_context(ops.builtin_emulator(
+                    src.scenario, src.mission, speedup=speedup,
+                    signing_key=key.secret if key is not None else None))
                 if not json:
                     typer.echo(f"fly: built-in emulator on {url} (speedup {speedup:g})", err=True)
             else:
@@ -324,9 +398,11 @@ def fly_cmd(
             v = await Vehicle.connect(url, signing_key=key, timeout_s=timeout)
             stack.push_async_callback(v.close)
             if not json:
-                typer.echo(f"fly: vehicle {v.system_id} found; uploading {total} items", err=True)
-            return await fly(v, src.mission.items, verify=not no_verify, on_status=show,
-                             stop=stop, safe_mode=safe, timeout_s=max_flight)
+                what = f"uploading {total} items" if upload else f"checking the {total} items aboard"
+                typer.echo(f"fly: vehicle {v.system_id} found; {what}", err=True)
+            return await ops.fly(v, src.check, force=force, limits=limits, verify=not no_verify,
+                                 upload_mission=upload, on_status=show, stop=stop, safe_mode=safe,
+                                 timeout_s=max_flight, on_verdict=on_verdict)
 
     with recording(rerun, rerun_spawn, name=f"fly {file.name}") as rec:
         link_log = None
@@ -337,7 +413,7 @@ def fly_cmd(
             link_log = rec.link_listener(scenario=src.scenario, home=src.mission.home)
             extra.append(link_log)
         try:
-            rep = _run(go)
+            rep = _run(file, go)
         finally:
             if link_log is not None:
                 link_log.close()
@@ -347,7 +423,8 @@ def fly_cmd(
         sys.stderr.write("\n" if tty else "")
     if json:
         d = asdict(rep)
-        d.update(file=str(file), kind=src.kind, forced=src.forced)
+        d.update(file=str(file), kind=src.kind, forced=any(v.forced for v in verdicts),
+                 notes=list(src.check.notes))
         emit_json(d)
     else:
         typer.echo(f"fly: {rep.message}" + (" (built-in emulator stopped)" if connect is None
@@ -358,27 +435,9 @@ def fly_cmd(
         raise typer.Exit(1)
 
 
-@contextlib.asynccontextmanager
-async def _builtin_emulator(src: Source, speedup: float, key: SigningKey | None):
-    """An in-process emulator homed at the mission's home; yields the URL to reach it."""
-    from planners.scenario import Home
-    from sitl.emulator import Emulator, EmulatorConfig
-    from sitl.emulator.config import config_for_scenario
-
-    lat, lon, alt = src.mission.home
-    kw: dict[str, Any] = {"speedup": speedup, "home": Home(lat=lat, lon=lon, alt=alt),
-                          "signing_key": key.secret if key is not None else None}
-    cfg = config_for_scenario(src.scenario, **kw) if src.scenario is not None else EmulatorConfig(**kw)
-    emu = Emulator(cfg, ["udpin:127.0.0.1:0"], rng=make_rng(0), scenario=src.scenario)
-    await emu.start()
-    try:
-        yield f"udpout:127.0.0.1:{emu.addresses[0][1]}"
-    finally:
-        await emu.stop()
-
-
 def register(app: typer.Typer) -> None:
-    """Add ``upload``, ``download`` and ``fly`` to the command tree."""
+    """Add ``upload``, ``start``, ``download`` and ``fly`` to the command tree."""
     app.command("upload")(upload_cmd)
+    app.command("start")(start_cmd)
     app.command("download")(download_cmd)
     app.command("fly")(fly_cmd)

@@ -41,7 +41,7 @@ def read_text(path: str | Path) -> str:
     try:
         st = p.stat()
     except FileNotFoundError:
-        raise PipelineError(f"{p}: no such file") from None
+        raise PipelineError(f"{p}: cannot read: no such file") from None
     except OSError as e:
         raise PipelineError(f"{p}: cannot read: {e.strerror or e}") from None
     if stat.S_ISDIR(st.st_mode):

@@ -112,10 +112,14 @@ async def fly(vehicle: Any, check: MissionCheck, *, force: bool = False, limits:
     """
     from groundstation.link.flight import fly as follow
 
+    from dataclasses import replace
+
+    sent = None
     if upload_mission:
         up = await upload(vehicle, check, force=force, limits=limits, verify=verify, progress=progress)
         if on_verdict is not None:
             on_verdict(up.verdict)
+        sent = up.reports[-1] if up.reports else None  # the MISSION list's report
 
     async def gate_start() -> None:
         v = await start_verdict(vehicle, check, force=force, limits=limits)
@@ -124,8 +128,9 @@ async def fly(vehicle: Any, check: MissionCheck, *, force: bool = False, limits:
         if not v.allowed:
             raise Refused(v)
 
-    return await follow(vehicle, check.mission.items, verify=verify, on_status=on_status, stop=stop,
-                        safe_mode=safe_mode, timeout_s=timeout_s, upload=False, before_arm=gate_start)
+    rep = await follow(vehicle, check.mission.items, verify=verify, on_status=on_status, stop=stop,
+                       safe_mode=safe_mode, timeout_s=timeout_s, upload=False, before_arm=gate_start)
+    return replace(rep, upload=sent)
 
 
 COMMANDS = ("rtl", "land", "hold", "resume")

@@ -267,7 +267,8 @@ def test_export_warns_about_the_takeoff_climb(tmp_path):
     r = runner.invoke(app, ["export", str(f), "--out", str(tmp_path / "m.plan"), "--json"])
     assert r.exit_code == 0
     warnings = json.loads(r.stdout)["warnings"]
-    assert len(warnings) == 1 and "takeoff climb" in warnings[0]
+    assert sum("takeoff climb" in w for w in warnings) == 1 and len(warnings) == 2
+    assert "does not reach the goal" in warnings[0]  # recomputed status of a partial path
 
 
 def test_export_min_clearance(path_file, tmp_path):
@@ -288,4 +289,6 @@ def test_export_warns_about_a_failed_plan(tmp_path):
                         "waypoints": [[10, 190, 80], [190, 190, 80]]}))
     r = runner.invoke(app, ["export", str(f), "--out", str(tmp_path / "m.plan")])
     assert r.exit_code == 0
-    assert "status is 'failed' (stalled)" in r.stderr
+    # the status is recomputed against env1, not taken from the file
+    assert "status on env1 is 'approximate' (does not reach the goal)" in r.stderr
+    assert "stalled" not in r.stderr

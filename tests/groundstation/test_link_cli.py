@@ -105,7 +105,7 @@ def test_path_file_is_checked_before_upload(vehicle, tmp_path, monkeypatch, caps
     emu, url = vehicle
     bad = _path_file(tmp_path, [[8, 12, 10], [50, 50, 5], [92, 88, 10]], "bad.json")
     code, _, err = cli(monkeypatch, capsys, "upload", str(bad), "--connect", url)
-    assert code == 1 and "refused" in err and "not collision-free" in err and "--force" in err
+    assert code == 1 and "refused to upload: leg 0 hits an obstacle" in err and "--force" in err
     assert len(emu.emulator.missions.items()) == 0, "nothing was uploaded"
     code, out, err = cli(monkeypatch, capsys, "upload", str(bad), "--connect", url, "--force", "--json")
     assert code == 0 and "warning" in err and json.loads(out)["forced"]

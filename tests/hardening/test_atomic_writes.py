@@ -100,7 +100,7 @@ def test_no_command_writes_a_file_directly():
 
 # ----------------------------------------------------------------------------- SIGINT
 def start(*args: str, **kw) -> subprocess.Popen[str]:
-    return subprocess.Popen([sys.executable, "-c", "from groundstation.cli.app import main; main()", *args],
+    return subprocess.Popen([sys.executable, "-c", "from groundstation.console import main; main()", *args],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, **kw)
 
 
@@ -116,10 +116,31 @@ def ctrl_c(p: subprocess.Popen[str], after_s: float) -> tuple[int, str, str]:
     return p.returncode, out, err
 
 
+def wait_for_line(p: subprocess.Popen[str], needle: str, deadline_s: float = 60.0) -> str:
+    """Read the process's stderr until a line holds ``needle`` (the event, not a fixed pause)."""
+    import selectors
+
+    sel = selectors.DefaultSelector()
+    sel.register(p.stderr, selectors.EVENT_READ)
+    seen: list[str] = []
+    t_end = time.monotonic() + deadline_s
+    while time.monotonic() < t_end:
+        if sel.select(timeout=0.5):
+            line = p.stderr.readline()
+            if not line:
+                break
+            seen.append(line)
+            if needle in line:
+                return line
+    p.kill()
+    pytest.fail(f"no {needle!r} line within {deadline_s:g} s; stderr: {''.join(seen)!r}")
+
+
 def test_sigint_during_plan_leaves_no_path_file(tmp_path):
     out = tmp_path / "p.json"
     p = start("plan", "map1", "--planner", "ahapso", "--seed", "1", "--iters", "100000", "--out", str(out))
-    code, _, err = ctrl_c(p, 3.0)
+    wait_for_line(p, "planning: ahapso on map1")  # the command has started planning
+    code, _, err = ctrl_c(p, 0.5)
     assert code == 130, err
     assert "Traceback" not in err
     assert list(tmp_path.iterdir()) == []
@@ -151,7 +172,8 @@ def test_sigint_during_upload_leaves_old_or_complete_new_mission(tmp_path):
 
         thread.call(thread.emulator.missions._replace, 0, renumber(old))
         port = thread.addresses[0][1]
-        p = start("upload", str(f), "--connect", f"udpout:127.0.0.1:{port}")
+        # --force: 400 random items are a 4-hour flight, which the gate's battery check refuses
+        p = start("upload", str(f), "--connect", f"udpout:127.0.0.1:{port}", "--force")
         # interrupt once the transfer is under way
         t_end = time.monotonic() + 20
         while not thread.call(lambda: thread.emulator.missions.uploading) and time.monotonic() < t_end:
