@@ -7,10 +7,15 @@ STAMP := $(VENV)/.installed
 
 .PHONY: run test demo bench experiments lint venv clean
 
-$(STAMP): pyproject.toml
+# The install is defined here and in pyproject.toml: a change to either reinstalls.
+# MAVProxy (a test peer) goes in with --no-deps, without its GUI dependencies vtk and
+# opencv-python (~1 GB); what its wp/arm/mode/cmdlong modules need (pymavlink, numpy,
+# pyserial) comes with the project's [test] extras.
+$(STAMP): pyproject.toml Makefile
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
 	$(BIN)/python -m pip install --quiet -e '.[dev]'
+	$(BIN)/python -m pip install --quiet --no-deps 'MAVProxy>=1.8.70,<1.9'
 	touch $(STAMP)
 
 venv: $(STAMP)
