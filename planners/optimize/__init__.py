@@ -25,6 +25,7 @@ pagmo's ``sade`` and ``de1220``, which ask for one point at a time (:func:`is_ba
 
 from __future__ import annotations
 
+import importlib.util
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
@@ -48,12 +49,12 @@ _METHODS: dict[str, Method] = {m.METHOD.name: m.METHOD for m in (pso, ahapso, gw
 # Peers from other libraries (thin adapters): pycma, SciPy, and pygmo where it installs
 # (wheels for Linux x86-64; without it the three pygmo methods are simply not offered).
 _METHODS.update({m.METHOD.name: m.METHOD for m in (cmaes, scipy_de)})
-try:
+if importlib.util.find_spec("pygmo") is not None:  # pygmo itself is imported on first use
     from planners.optimize import pygmo_adapters
-except ImportError:  # pragma: no cover - pygmo has no wheel for this platform
-    pygmo_adapters = None  # type: ignore[assignment]
-else:
+
     _METHODS.update({m.name: m for m in pygmo_adapters.METHODS})
+else:  # pragma: no cover - pygmo has no wheel for this platform
+    pygmo_adapters = None  # type: ignore[assignment]
 
 
 @dataclass(frozen=True, kw_only=True, eq=False)

@@ -30,7 +30,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
-import cma
 import numpy as np
 
 from planners.optimize._core import Arr, Method, Objective, box, evolve, uniform
@@ -73,6 +72,8 @@ def init(obj: Objective, lb: Arr, ub: Arr, n: int, rng: np.random.Generator, p: 
     opts = {"popsize": n, "bounds": [lb.tolist(), ub.tolist()], "CMA_stds": (ub - lb).tolist(),
             "seed": np.nan, "randn": lambda *shape: rng.standard_normal(shape), "verbose": -9,
             "verb_log": 0, "verb_disp": 0}
+    import cma  # on first use: it loads scipy.stats, seconds that `import planners` must not pay
+
     es = cma.CMAEvolutionStrategy(uniform(rng, lb, ub, 1)[0], p.sigma0_frac, opts)
     # The first generation is the initial population: asked, evaluated, told.
     return step(CMAState(es=es, pop_x=np.empty((0, lb.size)), pop_f=np.empty(0)), obj, 0, 0, rng, p, lb, ub)

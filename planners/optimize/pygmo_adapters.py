@@ -39,9 +39,15 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-import pygmo as pg
 
 from planners.optimize._core import Arr, Method, Objective, box, evolve
+
+
+def _pg() -> Any:
+    """pygmo, imported on first use (it takes seconds to load; ``import planners`` must not)."""
+    import pygmo
+
+    return pygmo
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -179,12 +185,12 @@ def _init(uda: Any, batch: bool, min_pop: int, name: str, obj: Objective, lb: Ar
           rng: np.random.Generator) -> PygmoState:
     if n < min_pop:
         raise ValueError(f"{name} needs pop_size >= {min_pop} (pagmo's minimum)")
-    bfe = pg.bfe(pg.member_bfe())
+    bfe = _pg().bfe(_pg().member_bfe())
     if batch:
         uda.set_bfe(bfe)
-    prob = pg.problem(_Problem(obj, lb, ub))
-    pop = pg.population(prob, size=n, b=bfe, seed=_seed(rng))
-    return _state(pg.algorithm(uda), pop)
+    prob = _pg().problem(_Problem(obj, lb, ub))
+    pop = _pg().population(prob, size=n, b=bfe, seed=_seed(rng))
+    return _state(_pg().algorithm(uda), pop)
 
 
 def _state(algo: Any, pop: Any) -> PygmoState:
@@ -202,21 +208,21 @@ def step(s: PygmoState, obj: Objective, t: int, T: int, rng: np.random.Generator
 
 
 def init_sade(obj: Objective, lb: Arr, ub: Arr, n: int, rng: np.random.Generator, p: SADEParams) -> PygmoState:
-    uda = pg.sade(gen=1, variant=p.variant, variant_adptv=p.variant_adptv, ftol=p.ftol, xtol=p.xtol,
+    uda = _pg().sade(gen=1, variant=p.variant, variant_adptv=p.variant_adptv, ftol=p.ftol, xtol=p.xtol,
                   memory=True, seed=_seed(rng))
     return _init(uda, False, 7, "sade", obj, lb, ub, n, rng)
 
 
 def init_de1220(obj: Objective, lb: Arr, ub: Arr, n: int, rng: np.random.Generator,
                 p: DE1220Params) -> PygmoState:
-    uda = pg.de1220(gen=1, allowed_variants=list(p.allowed_variants), variant_adptv=p.variant_adptv,
+    uda = _pg().de1220(gen=1, allowed_variants=list(p.allowed_variants), variant_adptv=p.variant_adptv,
                     ftol=p.ftol, xtol=p.xtol, memory=True, seed=_seed(rng))
     return _init(uda, False, 7, "de1220", obj, lb, ub, n, rng)
 
 
 def init_cmaes(obj: Objective, lb: Arr, ub: Arr, n: int, rng: np.random.Generator,
                p: PygmoCMAESParams) -> PygmoState:
-    uda = pg.cmaes(gen=1, cc=p.cc, cs=p.cs, c1=p.c1, cmu=p.cmu, sigma0=p.sigma0, ftol=p.ftol, xtol=p.xtol,
+    uda = _pg().cmaes(gen=1, cc=p.cc, cs=p.cs, c1=p.c1, cmu=p.cmu, sigma0=p.sigma0, ftol=p.ftol, xtol=p.xtol,
                    memory=True, force_bounds=True, seed=_seed(rng))
     return _init(uda, True, 5, "pygmo-cmaes", obj, lb, ub, n, rng)
 

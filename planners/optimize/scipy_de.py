@@ -35,7 +35,6 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from scipy.optimize import differential_evolution
 
 from planners.optimize._core import Arr, Method, Objective, box, uniform
 
@@ -97,6 +96,8 @@ def run(obj: Objective, lb: Arr, ub: Arr, n: int, T: int, rng: np.random.Generat
         state[0] = DEState(pop_x=box(intermediate_result.population, lb, ub),
                            pop_f=np.fmin(intermediate_result.population_energies, np.inf))
         return after_iteration(state[0])
+
+    from scipy.optimize import differential_evolution  # on first use (import time)
 
     res = differential_evolution(
         fun, np.column_stack([lb, ub]), strategy=p.strategy, maxiter=T, mutation=p.mutation,
