@@ -2,6 +2,7 @@
 
 A method is named by a spec string: ``"ahapso"`` or ``"ahapso:bee_dims=one:chaos=off"``
 (parameter overrides of the method's dataclass, values parsed as int, float, bool or str).
+A task's ``max_iter`` comes from :class:`planners.benchmarks.budget.Budget`.
 """
 
 from __future__ import annotations
@@ -44,18 +45,6 @@ def _value(raw: str) -> Any:
         except ValueError:
             pass
     return raw
-
-
-def iters_for_budget(method: str, params: Any, pop: int, max_nfev: int) -> int:
-    """Largest T whose full schedule fits ``max_nfev`` evaluations (init included)."""
-    def cost(T: int) -> float:
-        return pop + sum(evals_per_iteration(method, pop, t, T, params) for t in range(1, T + 1))
-
-    lo, hi = 1, max(1, max_nfev // pop)
-    while lo < hi:  # cost is increasing in T
-        mid = (lo + hi + 1) // 2
-        lo, hi = (mid, hi) if cost(mid) <= max_nfev else (lo, mid - 1)
-    return lo
 
 
 @dataclass(frozen=True)

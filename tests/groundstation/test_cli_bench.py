@@ -77,10 +77,15 @@ def test_bench_terrain_equal_budget(tmp_path):
                          "--pop", "10", "--budget", "400", "--json", str(out)])
     assert code == 0, text
     d = json.loads(out.read_text())
+    assert d["settings"]["budget_rule"] == {"setting": "equal-evaluations", "iters": None, "max_nfev": 400}
+    assert "equal evaluations: 400 per run" in text
     for p in ("ahapso", "pso"):
         assert all(0 < r["nfev"] <= 400 for r in d["runs"][f"map2/{p}"])
     assert len(d["convergence"]["map2"]["ahapso"]) < len(d["convergence"]["map2"]["pso"])
     assert invoke(["bench", "terrain", "--planners", "fpapf", "--budget", "100", "--runs", "1"])[0] == 2
+    # --max-nfev is the same option, as in bench cec2017
+    code, msg = invoke(["bench", "terrain", "--planners", "fpapf", "--max-nfev", "100", "--runs", "1"])
+    assert code == 2 and "not an optimizer method" in msg
 
 
 def test_bench_terrain_json_to_stdout():

@@ -58,6 +58,7 @@ def test_equal_evaluation_budget():
     rep = run_experiment(s)
     for m in ("ahapso", "pso"):
         assert all(1500 - 3 * 10 < n <= 1500 for n in rep[m]["F5"]["nfev"])
+    assert rep["_meta"]["budget_rule"] == {"setting": "equal-evaluations", "iters": None, "max_nfev": 1500}
 
 
 @pytest.mark.parametrize("args,msg", [
