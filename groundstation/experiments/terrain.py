@@ -151,11 +151,11 @@ def planner_params(settings: TerrainSettings, build: ParamsBuilder) -> dict[str,
     out = {}
     for p in settings.planners:
         if p not in known:
-            raise ExperimentInputError(f"--planner: unknown planner {p!r}; choose from {', '.join(known)}")
+            raise ExperimentInputError(f"--planners: unknown planner {p!r}; choose from {', '.join(known)}")
         try:
             T = settings.budget.max_iter(p, settings.pop)
         except ValueError as e:
-            raise ExperimentInputError(f"--budget: {e}") from None
+            raise ExperimentInputError(f"--budget/--max-nfev: {e}") from None
         out[p] = build(p, pop=settings.pop, iters=T, waypoints=settings.waypoints, encoding=settings.encoding,
                        max_nfev=settings.budget.max_nfev)
     return out
