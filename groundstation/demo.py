@@ -20,8 +20,6 @@ from typing import Any
 
 import numpy as np
 
-from groundstation.fileio import atomic_write_bytes, atomic_write_text
-
 
 @dataclass(frozen=True, kw_only=True)
 class DemoCase:
@@ -54,14 +52,9 @@ Log = Callable[[str], None]
 def _planner_params(planner: str, budget: dict[str, int]) -> Any:
     """Small-budget parameters where the planner takes population/iterations (others keep
     their defaults)."""
-    import dataclasses
+    from groundstation.pipeline.planning import build_params
 
-    from groundstation.cli.cmd_plan import OPTION_FIELDS, build_params, params_type
-
-    cls = params_type(planner)
-    names = {f.name for f in dataclasses.fields(cls)} if cls is not None else set()
-    usable = {k: v for k, v in budget.items() if OPTION_FIELDS[k] in names}
-    return build_params(planner, **usable) if usable else None
+    return build_params(planner, strict=False, iters_as_steps=False, **budget)
 
 
 def run_demo(out: Path, *, seed: int = 0, cases: tuple[DemoCase, ...] = DEFAULT_CASES,
@@ -88,27 +81,16 @@ def run_demo(out: Path, *, seed: int = 0, cases: tuple[DemoCase, ...] = DEFAULT_
 
 def _run(out: Path, *, seed: int, cases: tuple[DemoCase, ...], budget: dict[str, int] | None,
          speedup: float, fly: bool, recorder: Any, log: Log) -> DemoReport:
-    from groundstation.cli.cmd_plan import write_path_file
-    from groundstation.cli.cmd_verify import report_png
-    from groundstation.plot3d import path_png
-    from missions import formats
-    from missions.convert import MissionOptions, path_to_mission
-    from missions.scenarios import load_scenario
-    from missions.simplify import simplify_path
-    from planners import plan
-    from sitl.verify import verify
+    from groundstation.pipeline import build, check_mission, gate, opening, planning
+    from groundstation.plot3d import path_png, report_png
 
     t_all = time.perf_counter()
     rep = DemoReport()
     rngs = np.random.default_rng(seed).spawn(len(cases))
-    missions: list[tuple[str, Any, Any]] = []
+    checked: list[tuple[str, Any]] = []
 
     def write(name: str, data: str | bytes) -> Path:
-        p = out / name
-        if isinstance(data, str):
-            atomic_write_text(p, data)
-        else:
-            atomic_write_bytes(p, data)
+        p = build.write_output(out / name, data)
         rep.files.append(str(p))
         return p
 
@@ -116,7 +98,7 @@ def _run(out: Path, *, seed: int, cases: tuple[DemoCase, ...], budget: dict[str,
         name = f"{case.scenario}-{case.planner}"
         row: dict[str, Any] = {"scenario": case.scenario, "planner": case.planner}
         rep.cases[name] = row
-        sc = load_scenario(case.scenario)
+        sc = opening.load_scenario(case.scenario)
         if recorder is not None:
             recorder.log_scene(sc)
         log(f"plan    {name}: planning ...")
@@ -124,15 +106,13 @@ def _run(out: Path, *, seed: int, cases: tuple[DemoCase, ...], budget: dict[str,
         params = _planner_params(case.planner, budget or {})
         cb = (recorder.plan_logger(sc, case.planner, planner_params=params)
               if recorder is not None else None)
-        res = plan(sc, case.planner, params=params, rng=plan_rng, callback=cb)
+        res = planning.run_plan(sc, case.planner, params, rng=plan_rng, callback=cb)
         row.update(status=res.status, reason=res.reason, cost=res.cost.get("total"),
                    length_m=res.metrics.get("length"), min_clearance_m=res.metrics.get("min_clearance"),
                    plan_s=res.runtime_s, nfev=res.nfev, waypoints=int(res.path.shape[0]))
         log(f"plan    {name}: {res.status} length {row['length_m']:.1f} m, "
             f"min clearance {row['min_clearance_m']:.2f} m, {res.runtime_s:.2f} s")
-        path_file = out / f"{name}.json"
-        write_path_file(path_file, case.scenario, res, seed)
-        rep.files.append(str(path_file))
+        rep.files.append(str(planning.write_path_file(out / f"{name}.json", case.scenario, res, seed)))
         write(f"{name}-path.png", path_png(sc, {case.planner: res.path}, title=f"{name}: {res.status}"))
         if recorder is not None:
             recorder.log_result(sc, res, label=case.planner)
@@ -141,42 +121,53 @@ def _run(out: Path, *, seed: int, cases: tuple[DemoCase, ...], budget: dict[str,
             rep.failures.append(f"{name}: planning {res.status} ({res.reason})")
             continue
 
-        path = res.path
-        if case.simplify_m is not None:
-            s = simplify_path(sc, path, case.simplify_m)
-            row.update(simplified_from=s.n_before, simplified_to=s.n_after)
-            path = s.path
-        vr = verify(sc, path, controllers=("elqr",), rng=verify_rng)
-        elqr = vr.results[0]
-        row.update(executable=elqr.executable, rmse_m=elqr.metrics["rmse_m"],
-                   max_error_m=elqr.metrics["max_error_m"], flight_time_s=vr.reference.t[-1])
-        log(f"verify  {name}: ELQR {'executable' if elqr.executable else 'NOT executable'}, "
-            f"RMSE {elqr.metrics['rmse_m']:.3f} m, max error {elqr.metrics['max_error_m']:.3f} m")
-        write(f"{name}-tracking.png", report_png(sc, vr, title=f"{name} (ELQR)"))
-        if recorder is not None:
-            recorder.log_verify(sc, vr, waypoints=path)
-        if not elqr.executable:
+        built = build.build_mission(sc, res.path, build.BuildOptions(simplify_m=case.simplify_m))
+        if built.summary.get("simplify"):
+            row.update(simplified_from=built.summary["simplify"]["waypoints_before"],
+                       simplified_to=built.summary["simplify"]["waypoints_after"])
+        # the pipeline's check, with ELQR as the demo's controller
+        chk = check_mission(built.mission, scenario=sc, path=built.path, rng=verify_rng,
+                            controllers=("elqr",), source=name)
+        vr = chk.report
+        if vr is not None:
+            elqr = vr.results[0]
+            row.update(executable=elqr.executable, rmse_m=elqr.metrics["rmse_m"],
+                       max_error_m=elqr.metrics["max_error_m"], flight_time_s=vr.reference.t[-1],
+                       estimate_s=chk.estimate_s)
+            log(f"verify  {name}: ELQR {'executable' if elqr.executable else 'NOT executable'}, "
+                f"RMSE {elqr.metrics['rmse_m']:.3f} m, max error {elqr.metrics['max_error_m']:.3f} m")
+            write(f"{name}-tracking.png", report_png(sc, vr, title=f"{name} (ELQR)"))
+            if recorder is not None:
+                recorder.log_verify(sc, vr, waypoints=built.path)
+        verdict = gate(chk, stage="upload")
+        if not verdict.ok:
             rep.ok = False
-            rep.failures.append(f"{name}: not executable ({elqr.violation})")
+            rep.failures.append(f"{name}: {verdict.refusal()}")
             continue
 
-        mission = path_to_mission(sc, path, MissionOptions())
-        row["mission_items"] = len(mission.items)
-        write(f"{name}.waypoints", formats.dumps(mission, "wpl", scenario=sc))
-        write(f"{name}.plan", formats.dumps(mission, "plan", scenario=sc))
-        write(f"{name}.kml", formats.dumps(mission, "kml", scenario=sc))
-        log(f"export  {name}: {len(mission.items)} mission items -> .waypoints .plan .kml")
-        missions.append((name, sc, mission))
+        row["mission_items"] = len(built.mission.items)
+        for fmt, ext in (("wpl", "waypoints"), ("plan", "plan"), ("kml", "kml")):
+            write(f"{name}.{ext}", build.export_text(built, fmt, sc))
+        log(f"export  {name}: {len(built.mission.items)} mission items -> .waypoints .plan .kml")
+        checked.append((name, chk))
 
     if fly:
-        for name, sc, mission in missions:
+        for name, chk in checked:
             row = rep.cases[name]
             log(f"fly     {name}: built-in emulator, speedup {speedup:g} ...")
-            # generous: a flight that takes 4x its planned time (plus 30 s) has gone wrong
-            timeout = 30.0 + 4.0 * float(row.get("flight_time_s") or 600.0) / speedup
-            fr = asyncio.run(_fly(sc, mission, speedup=speedup, seed=seed, recorder=recorder,
-                                  name=name, timeout_s=timeout))
-            row.update(upload_s=fr.upload.upload_s, upload_verified=fr.upload.verified,
+            # generous: a flight that takes 4x its estimated time (plus 30 s) has gone wrong
+            timeout = 30.0 + 4.0 * float(row.get("estimate_s") or 600.0) / speedup
+            try:
+                fr = asyncio.run(_fly(chk, speedup=speedup, seed=seed, recorder=recorder,
+                                      timeout_s=timeout))
+            except Exception as e:  # a refusal or a link failure: one line in the report
+                rep.ok = False
+                msg = e.verdict.refusal() if hasattr(e, "verdict") else f"{type(e).__name__}: {e}"
+                rep.failures.append(f"{name}: flight {msg}")
+                log(f"fly     {name}: {msg}")
+                continue
+            row.update(upload_s=fr.upload.upload_s if fr.upload else None,
+                       upload_verified=bool(fr.upload and fr.upload.verified),
                        flight=fr.outcome, flight_wall_s=fr.duration_s, max_item=fr.max_item)
             log(f"fly     {name}: {fr.message}")
             if fr.outcome != "landed":
@@ -186,30 +177,21 @@ def _run(out: Path, *, seed: int, cases: tuple[DemoCase, ...], budget: dict[str,
     return rep
 
 
-async def _fly(sc: Any, mission: Any, *, speedup: float, seed: int, recorder: Any, name: str,
-               timeout_s: float) -> Any:
-    from groundstation.link.flight import fly
+async def _fly(chk: Any, *, speedup: float, seed: int, recorder: Any, timeout_s: float) -> Any:
+    """Upload and fly ``chk`` on a built-in emulator, through the pipeline's gate."""
     from groundstation.link.vehicle import Vehicle
-    from planners.scenario import Home
-    from sitl.emulator import Emulator
-    from sitl.emulator.config import config_for_scenario
+    from groundstation.pipeline import vehicle as ops
 
-    lat, lon, alt = mission.home
-    cfg = config_for_scenario(sc, speedup=speedup, home=Home(lat=lat, lon=lon, alt=alt))
-    emu = Emulator(cfg, ["udpin:127.0.0.1:0"], rng=np.random.default_rng(seed), scenario=sc)
-    await emu.start()
-    try:
-        v = await Vehicle.connect(f"udpout:127.0.0.1:{emu.addresses[0][1]}", timeout_s=5.0)
+    async with ops.builtin_emulator(chk.scenario, chk.mission, speedup=speedup, seed=seed) as url:
+        v = await Vehicle.connect(url, timeout_s=5.0)
         try:
             on_status = None
             if recorder is not None:
-                recorder.log_mission(mission, scenario=sc)
-                on_status = recorder.link_listener(scenario=sc)
-            return await fly(v, mission.items, verify=True, on_status=on_status, timeout_s=timeout_s)
+                recorder.log_mission(chk.mission, scenario=chk.scenario)
+                on_status = recorder.link_listener(scenario=chk.scenario)
+            return await ops.fly(v, chk, on_status=on_status, timeout_s=timeout_s)
         finally:
             await v.close()
-    finally:
-        await emu.stop()
 
 
 def format_summary(rep: DemoReport) -> str:

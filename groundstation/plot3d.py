@@ -1,4 +1,5 @@
-"""PNG figures of planned paths (3D over terrain, radars, cylinders) and convergence curves.
+"""PNG figures of planned paths (3D over terrain, radars, cylinders), convergence curves and
+tracking (reference vs flown, error over time: ``uavplan verify --plot``, the demo).
 
 Plots watch; they don't steer: these functions take finished results and return PNG
 bytes (matplotlib's Agg backend, no display); the CLI writes them atomically.
@@ -8,6 +9,7 @@ from __future__ import annotations
 
 import io
 from collections.abc import Mapping, Sequence
+from typing import Any
 
 import matplotlib
 
@@ -85,3 +87,47 @@ def convergence_png(curves: Mapping[str, ArrayLike], *, title: str = "",
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=8)
     return _png(fig)
+
+
+# ----------------------------------------------------------------------------- tracking
+def report_png(scenario: Scenario, report: Any, title: str = "") -> bytes:
+    """PNG: top view and altitude of reference vs flown, and the error over time."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(13, 4.2), dpi=110)
+    ax_xy, ax_z, ax_e = fig.subplots(1, 3)
+    ref = report.reference
+    for o in scenario.obstacles:
+        ax_xy.add_patch(matplotlib.patches.Circle(o.center, o.radius, color="0.6", alpha=0.6))
+    for r in scenario.radars:
+        ax_xy.add_patch(matplotlib.patches.Circle(r.center[:2], r.radius, color="tab:red", alpha=0.15))
+    ax_xy.plot(ref.pos[:, 0], ref.pos[:, 1], "k--", lw=1.2, label="reference")
+    ax_xy.plot(ref.waypoints[:, 0], ref.waypoints[:, 1], "k.", ms=4)
+    ax_z.plot(ref.t, ref.pos[:, 2], "k--", lw=1.2, label="reference")
+    if scenario.terrain is not None:
+        ax_z.plot(ref.t, scenario.terrain_height(ref.pos[:, 0], ref.pos[:, 1]), color="tab:brown",
+                  lw=1, label="ground under reference")
+    for v in report.results:
+        f = v.flight
+        lab = f"{v.controller.upper()} ({'ok' if v.executable else v.violation.limit})"
+        ax_xy.plot(f.pos[:, 0], f.pos[:, 1], lw=1, label=lab)
+        ax_z.plot(f.t, f.pos[:, 2], lw=1, label=lab)
+        ax_e.plot(f.t, f.error, lw=1, label=lab)
+        if v.violation is not None:
+            ax_xy.plot(*v.violation.position[:2], "x", color="tab:red", ms=8)
+            ax_e.axvline(v.violation.time_s, color="tab:red", lw=0.6, ls=":")
+    ax_e.axhline(report.thresholds.max_error_m, color="0.3", lw=0.8, ls="--", label="error limit")
+    ax_xy.set(xlabel="x east (m)", ylabel="y north (m)", title="top view", aspect="equal")
+    ax_z.set(xlabel="t (s)", ylabel="z (m)", title="altitude")
+    ax_e.set(xlabel="t (s)", ylabel="||p - p_ref|| (m)", title="tracking error", yscale="log")
+    ax_xy.legend(fontsize=7)
+    ax_e.legend(fontsize=7)
+    verdict = "executable" if report.executable else "not executable"
+    fig.suptitle(title or f"{scenario.name}: {verdict}")
+    fig.tight_layout()
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png")
+    return buf.getvalue()

@@ -8,12 +8,9 @@ tables) is in :mod:`groundstation.cli.cmd_bench`.
 
 from __future__ import annotations
 
-import io
-import math
 from pathlib import Path
-from typing import Annotated, Any
+from typing import Annotated
 
-import numpy as np
 import typer
 
 from groundstation.cli.app import (
@@ -21,77 +18,18 @@ from groundstation.cli.app import (
     UserError,
     app,
     emit_json,
-    make_rng,
     seed_or_drawn,
     write_png,
 )
 from groundstation.rerun_log.cli import RerunOpt, RerunSpawnOpt, check_path, recording
-from planners.scenario import Scenario
 
 CONTROLLER_CHOICES = ("pid", "lqr", "elqr", "all")
 
 
-# ----------------------------------------------------------------------------- path files
-def read_path_file(text: str, source: str) -> tuple[str | None, np.ndarray]:
-    """(scenario name or None, waypoints (n, 3)) from a path file (:mod:`missions.pathfile`)."""
-    from missions import pathfile
+def controllers_for(choice: str) -> tuple[str, ...]:
+    from groundstation.pipeline.checks import controllers_for as _c
 
-    try:
-        doc = pathfile.loads(text)
-    except ValueError as e:
-        raise UserError(f"{source}: {e}") from None
-    return (doc.scenario or None), np.asarray(doc.waypoints, dtype=float)
-
-
-def _controllers(choice: str) -> tuple[str, ...]:
-    c = choice.lower()
-    if c not in CONTROLLER_CHOICES:
-        raise UserError(f"--controller: expected one of {', '.join(CONTROLLER_CHOICES)}, got {choice!r}")
-    return ("pid", "lqr", "elqr") if c == "all" else (c,)
-
-
-# ----------------------------------------------------------------------------- plot
-def report_png(scenario: Scenario, report: Any, title: str = "") -> bytes:
-    """PNG: top view and altitude of reference vs flown, and the error over time."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    from matplotlib.figure import Figure
-
-    fig = Figure(figsize=(13, 4.2), dpi=110)
-    ax_xy, ax_z, ax_e = fig.subplots(1, 3)
-    ref = report.reference
-    for o in scenario.obstacles:
-        ax_xy.add_patch(matplotlib.patches.Circle(o.center, o.radius, color="0.6", alpha=0.6))
-    for r in scenario.radars:
-        ax_xy.add_patch(matplotlib.patches.Circle(r.center[:2], r.radius, color="tab:red", alpha=0.15))
-    ax_xy.plot(ref.pos[:, 0], ref.pos[:, 1], "k--", lw=1.2, label="reference")
-    ax_xy.plot(ref.waypoints[:, 0], ref.waypoints[:, 1], "k.", ms=4)
-    ax_z.plot(ref.t, ref.pos[:, 2], "k--", lw=1.2, label="reference")
-    if scenario.terrain is not None:
-        ax_z.plot(ref.t, scenario.terrain_height(ref.pos[:, 0], ref.pos[:, 1]), color="tab:brown",
-                  lw=1, label="ground under reference")
-    for v in report.results:
-        f = v.flight
-        lab = f"{v.controller.upper()} ({'ok' if v.executable else v.violation.limit})"
-        ax_xy.plot(f.pos[:, 0], f.pos[:, 1], lw=1, label=lab)
-        ax_z.plot(f.t, f.pos[:, 2], lw=1, label=lab)
-        ax_e.plot(f.t, f.error, lw=1, label=lab)
-        if v.violation is not None:
-            ax_xy.plot(*v.violation.position[:2], "x", color="tab:red", ms=8)
-            ax_e.axvline(v.violation.time_s, color="tab:red", lw=0.6, ls=":")
-    ax_e.axhline(report.thresholds.max_error_m, color="0.3", lw=0.8, ls="--", label="error limit")
-    ax_xy.set(xlabel="x east (m)", ylabel="y north (m)", title="top view", aspect="equal")
-    ax_z.set(xlabel="t (s)", ylabel="z (m)", title="altitude")
-    ax_e.set(xlabel="t (s)", ylabel="||p - p_ref|| (m)", title="tracking error", yscale="log")
-    ax_xy.legend(fontsize=7)
-    ax_e.legend(fontsize=7)
-    verdict = "executable" if report.executable else "not executable"
-    fig.suptitle(title or f"{scenario.name}: {verdict}")
-    fig.tight_layout()
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png")
-    return buf.getvalue()
+    return _c(choice)
 
 
 # ----------------------------------------------------------------------------- verify
@@ -113,32 +51,19 @@ def verify_cmd(
 ) -> None:
     """Fly the path with the controllers in simulation; exit 1 if it is not executable."""
     check_path(rerun)
-    from groundstation.cli.cmd_scenario import load_or_fail
-    from sitl.dynamics import Disturbance
-    from sitl.trajectory import TrajectoryParams
-    from sitl.verify import format_report, verify
+    from groundstation.pipeline import PipelineError, opening, run_verify
+    from groundstation.plot3d import report_png
+    from sitl.verify import format_report
 
-    ctrls = _controllers(controller)
-    if not (math.isfinite(dt) and 0 < dt <= 0.5):
-        raise UserError(f"--dt: expected a step in (0, 0.5] s, got {dt}")
-    try:
-        text = path_file.read_text()
-    except OSError as e:
-        raise UserError(f"{path_file}: {e.strerror or e}") from None
-    name, waypoints = read_path_file(text, str(path_file))
-    if scenario is None and name is None:
-        raise UserError(f"{path_file}: names no scenario; give --scenario")
-    sc = load_or_fail(scenario or name)  # type: ignore[arg-type]
-    try:
-        traj = TrajectoryParams(speed_mps=speed, corner_slowdown=not at_speed)
-    except ValueError as e:
-        raise UserError(f"--speed: {e}") from None
     seed = seed_or_drawn(seed)
     try:
-        report = verify(sc, waypoints, controllers=ctrls, dt=dt, rng=make_rng(seed),
-                        disturbance=Disturbance.calm() if calm else None, trajectory=traj)
-    except ValueError as e:  # e.g. all waypoints identical
-        raise UserError(f"{path_file}: {e}") from None
+        op = opening.open_path_file(path_file, scenario=scenario)
+        sc, waypoints = op.scenario, op.path
+        ctrls = controllers_for(controller)
+        report = run_verify(sc, waypoints, controllers=ctrls, dt=dt, seed=seed, calm=calm, speed_mps=speed,
+                            corner_slowdown=not at_speed, source=str(path_file))
+    except PipelineError as e:
+        raise UserError(str(e)) from None
     if plot is not None:
         write_png(plot, report_png(sc, report), "--plot")
     with recording(rerun, rerun_spawn, name=f"verify {path_file.name} on {sc.name}") as rec:

@@ -20,7 +20,6 @@ Bad input raises :class:`PipelineError` (one line); a refusal is a :class:`Verdi
 (raised as :class:`Refused` from the coroutines that had to stop).
 """
 
-from groundstation.pipeline.errors import PipelineError, Refused
 from groundstation.pipeline.checks import (
     UNCHECKED,
     GateLimits,
@@ -28,8 +27,11 @@ from groundstation.pipeline.checks import (
     VehicleFacts,
     Verdict,
     check_mission,
+    controllers_for,
     gate,
+    run_verify,
 )
+from groundstation.pipeline.errors import PipelineError, Refused
 
 __all__ = ["UNCHECKED", "GateLimits", "MissionCheck", "PipelineError", "Refused", "VehicleFacts",
-           "Verdict", "check_mission", "gate"]
+           "Verdict", "check_mission", "controllers_for", "gate", "run_verify"]

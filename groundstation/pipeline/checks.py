@@ -196,6 +196,38 @@ def flyability_reason(report: Any) -> str:
     return f"path is not executable ({why})" if why else "path is not executable"
 
 
+CONTROLLER_CHOICES = ("all", "pid", "lqr", "elqr")
+
+
+def controllers_for(choice: str) -> tuple[str, ...]:
+    """``all`` (PID, LQR, ELQR) or one controller."""
+    c = choice.lower()
+    if c not in CONTROLLER_CHOICES:
+        raise PipelineError(f"--controller: expected one of pid, lqr, elqr, all, got {choice!r}")
+    return ("pid", "lqr", "elqr") if c == "all" else (c,)
+
+
+def run_verify(scenario: Scenario, path: np.ndarray, *, controllers: tuple[str, ...] = ("pid", "lqr", "elqr"),
+               dt: float = 0.02, seed: int | None = 0, calm: bool = False, speed_mps: float | None = None,
+               corner_slowdown: bool = True, source: str = "path") -> Any:
+    """Controller-in-the-loop flyability (:func:`sitl.verify.verify`) with operator options."""
+    from sitl.dynamics import Disturbance
+    from sitl.trajectory import TrajectoryParams
+    from sitl.verify import verify
+
+    if not (math.isfinite(dt) and 0 < dt <= 0.5):
+        raise PipelineError(f"--dt: expected a step in (0, 0.5] s, got {dt}")
+    try:
+        traj = TrajectoryParams(speed_mps=speed_mps, corner_slowdown=corner_slowdown)
+    except ValueError as e:
+        raise PipelineError(f"--speed: {e}") from None
+    try:
+        return verify(scenario, path, controllers=controllers, dt=dt, rng=np.random.default_rng(seed),
+                      disturbance=Disturbance.calm() if calm else None, trajectory=traj)
+    except ValueError as e:  # e.g. all waypoints identical
+        raise PipelineError(f"{source}: {e}") from None
+
+
 def estimate_flight_s(points: np.ndarray, limits: VehicleLimits, *, speed_mps: float | None = None) -> float:
     """Flight time (s) along a polyline (m, 3) that starts and ends on the ground.
 

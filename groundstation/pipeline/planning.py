@@ -64,12 +64,13 @@ def default_planner(scenario: Scenario) -> str:
     return names[0]
 
 
-def build_params(planner: str, *, strict: bool = True, **options: Any) -> Any:
+def build_params(planner: str, *, strict: bool = True, iters_as_steps: bool = True, **options: Any) -> Any:
     """Parameters for ``planner`` with the given options (``None`` values: the default).
 
     ``strict``: an option the planner has no field for is an error (the CLI); otherwise
     it is left out (the app's population / iterations fields, the demo's small budget).
-    ``iters`` sets ``max_iter``, or the step budget of a potential field planner.
+    ``iters`` sets ``max_iter``, or (``iters_as_steps``) the step budget of a potential
+    field planner.
     """
     given = {k: v for k, v in options.items() if v is not None}
     if not given:
@@ -81,7 +82,7 @@ def build_params(planner: str, *, strict: bool = True, **options: Any) -> Any:
         name = OPTION_FIELDS[opt]
         if name in names:
             kw[name] = value
-        elif opt == "iters" and "termination" in names:
+        elif opt == "iters" and iters_as_steps and "termination" in names:
             kw["termination"] = replace(cls().termination, max_steps=value)  # type: ignore[misc]
         elif strict:
             raise PipelineError(f"--{opt.replace('_', '-')}: planner {planner!r} has no {name} parameter")

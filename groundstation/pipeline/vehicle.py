@@ -24,8 +24,8 @@ from typing import Any
 
 import numpy as np
 
-from groundstation.pipeline.errors import Refused
 from groundstation.pipeline.checks import GateLimits, MissionCheck, VehicleFacts, Verdict, gate
+from groundstation.pipeline.errors import Refused
 from planners.scenario import Home, Scenario
 
 Progress = Callable[[str, int, int], None]
@@ -110,9 +110,9 @@ async def fly(vehicle: Any, check: MissionCheck, *, force: bool = False, limits:
     Returns the link's :class:`groundstation.link.flight.FlightReport`; ``on_verdict``
     sees each verdict (upload, start) as it is given.
     """
-    from groundstation.link.flight import fly as follow
-
     from dataclasses import replace
+
+    from groundstation.link.flight import fly as follow
 
     sent = None
     if upload_mission:
