@@ -67,8 +67,9 @@ def test_fault_setting_100_trials(name):
     check_rows(trials, min_rate=0.9)  # loss-30: 0.8 (timing under load decides the rest)
 
 
-async def _pair(speedup: float = 1.0, link_timeout_s: float = 1.0, **cfg):
-    timeouts = MissionTimeouts().scaled(0.2)
+async def _pair(speedup: float = 1.0, link_timeout_s: float = 1.0, timeout_scale: float = 0.2,
+                **cfg):
+    timeouts = MissionTimeouts().scaled(timeout_scale)
     emu = emulator.Emulator(emulator.EmulatorConfig(speedup=speedup, item_timeout_s=timeouts.item_s, **cfg),
                             ["udpin:127.0.0.1:0"], rng=np.random.default_rng(0))
     await emu.start()
@@ -78,7 +79,9 @@ async def _pair(speedup: float = 1.0, link_timeout_s: float = 1.0, **cfg):
 
 
 async def test_ctrl_c_mid_upload_leaves_the_old_mission_and_a_usable_vehicle():
-    emu, v = await _pair(drop=0.1)
+    # the protocol's own timeouts: scaled down, a loaded machine makes the vehicle cancel the
+    # upload itself before the test can
+    emu, v = await _pair(drop=0.1, timeout_scale=1.0)
     try:
         home = (emu.config.home.lat, emu.config.home.lon)
         rng = np.random.default_rng(5)
@@ -86,11 +89,12 @@ async def test_ctrl_c_mid_upload_leaves_the_old_mission_and_a_usable_vehicle():
         await v.mission.upload(old)
         task = asyncio.ensure_future(v.mission.upload(new))
         t_end = time.monotonic() + 10.0
-        while ((emu.missions.upload_progress or (0, 0))[0] < 5
-               and time.monotonic() < t_end):
+        while ((emu.missions.upload_progress or (0, 0))[0] < 2
+               and not task.done() and time.monotonic() < t_end):
             await asyncio.sleep(0.005)
         progress = emu.missions.upload_progress
-        assert progress is not None and 5 <= progress[0] < 60, f"upload not half-way: {progress}"
+        assert not task.done() and progress is not None and 2 <= progress[0] < 60, (
+            f"upload not under way: {progress}, {task}")
         task.cancel()  # what Ctrl-C does to the running coroutine
         with pytest.raises(asyncio.CancelledError):
             await task

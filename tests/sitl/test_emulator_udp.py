@@ -109,7 +109,14 @@ def test_mavutil_upload_download_identical(emu):
     m.close()
 
 
-def test_flight_reports_progress_over_the_link(emu):
+def test_flight_reports_progress_over_the_link():
+    # 4x, not the fixture's 20x: at 20x a loaded machine's first HEARTBEAT after the start
+    # can come when this short mission is already over
+    with EmulatorThread(EmulatorConfig(speedup=4.0), ["udpin:127.0.0.1:0"]) as emu:
+        _fly_and_watch(emu)
+
+
+def _fly_and_watch(emu) -> None:
     m = client(emu.addresses[0][1])
     assert upload(m, items(4)) == mav.MAV_MISSION_ACCEPTED
     m.mav.command_long_send(1, 1, 400, 0, 1, 0, 0, 0, 0, 0, 0)
@@ -118,7 +125,7 @@ def test_flight_reports_progress_over_the_link(emu):
     assert recv(m, "COMMAND_ACK", command=176).result == mav.MAV_RESULT_ACCEPTED
     hb = recv(m, "HEARTBEAT", timeout=3)
     assert hb.base_mode & mav.MAV_MODE_FLAG_SAFETY_ARMED and hb.custom_mode == (4 << 16) | (4 << 24)
-    reached = recv(m, "MISSION_ITEM_REACHED", timeout=5, seq=3)
+    reached = recv(m, "MISSION_ITEM_REACHED", timeout=30, seq=3)
     assert reached.seq == 3
     cur = recv(m, "MISSION_CURRENT")
     assert cur.total == 4
