@@ -87,7 +87,8 @@ def plan_cmd(
             if rec is not None:
                 rec.log_scene(sc)
                 log = rec.plan_logger(sc, planner, planner_params=params)
-            typer.echo(f"planning: {planner} on {sc.name}, seed {seed} ...", err=True)
+            if not json:  # --json: stdout and stderr carry nothing but the JSON
+                typer.echo(f"planning: {planner} on {sc.name}, seed {seed} ...", err=True)
             r = pl.run_plan(sc, planner, params, rng=make_rng(seed),
                             callback=pl.chain(log, _progress_line(planner, params)))
             if sys.stderr.isatty():

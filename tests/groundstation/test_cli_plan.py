@@ -101,7 +101,9 @@ def test_enclosed_goal_exit_1_one_line(tmp_path):
                        capture_output=True, text=True, timeout=120)
     assert p.returncode == 1, p.stderr
     assert "failed" in p.stdout
-    err = p.stderr.strip().splitlines()
+    lines = p.stderr.strip().splitlines()
+    assert lines[0].startswith("planning: ahapso on ")  # the start line, then one error line
+    err = lines[1:]
     assert len(err) == 1 and err[0].startswith("error: ") and "Traceback" not in p.stderr
     assert pathfile.loads(out.read_text()).status == "failed"  # the attempt is still written
 
