@@ -65,6 +65,12 @@ def run_app(
             tui.run()
         finally:
             tui.session._stop_emulator()  # the app closes it on unmount; this covers a crash
+    if tui.hangup:  # the terminal is gone; stderr may still reach a log
+        import sys
+
+        sys.stderr.write("uavplan run: terminal lost (SIGHUP): exited; the vehicle, if flying, is left "
+                         "to its own failsafe (RTL on link loss)\n")
+        raise typer.Exit(129)
 
 
 app.command("run")(run_app)

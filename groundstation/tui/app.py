@@ -3,8 +3,12 @@
 Screens: :class:`~groundstation.tui.screens.start.StartScreen` (bundled scenarios and
 files from the command line), :class:`~groundstation.tui.screens.scenario.ScenarioScreen`
 (map, side view, planning, verification, export, vehicle), a prompt and the help screen.
-The vehicle link lives on this app's asyncio loop (:class:`VehicleSession`); without
-``--connect`` the built-in emulator is started on the first connect.
+The vehicle link lives on this app's asyncio loop (the pipeline's
+:class:`~groundstation.pipeline.vehicle.VehicleSession`); without ``--connect`` the
+built-in emulator is started on the first connect. Quitting while the vehicle is armed
+asks first; losing the terminal (SIGHUP: a closed tmux or ssh session) ends the app
+cleanly and leaves the vehicle to its own failsafe (RTL on link loss), which
+:attr:`UavplanApp.hangup` records for ``uavplan run`` to say.
 """
 
 from __future__ import annotations
@@ -15,8 +19,8 @@ from typing import Any
 from textual.app import App
 from textual.binding import Binding
 
-from groundstation.tui import ops
-from groundstation.tui.vehicle import VehicleSession
+from groundstation.pipeline import PipelineError, opening
+from groundstation.pipeline.vehicle import VehicleSession
 
 
 class UavplanApp(App[None]):
@@ -26,7 +30,7 @@ class UavplanApp(App[None]):
     TITLE = "uavplan"
     BINDINGS = [
         Binding("question_mark", "help", "Help"),
-        Binding("ctrl+q", "quit", "Quit", priority=True),
+        Binding("ctrl+q", "quit_app", "Quit", priority=True),
     ]
 
     def __init__(self, refs: list[str] | tuple[str, ...] = (), *, connect: str | None = None,
@@ -42,14 +46,49 @@ class UavplanApp(App[None]):
         self.recorder = recorder
         self._link_logger: Any = None
         self._link_logger_for: str | None = None
+        self.hangup = False  # the terminal went away (SIGHUP)
 
     # -- lifecycle ---------------------------------------------------------------------------
     def on_mount(self) -> None:
         from groundstation.tui.screens.start import StartScreen
 
-        self.push_screen(StartScreen(ops.catalogue(self.refs)))
+        self.push_screen(StartScreen(opening.catalogue(self.refs)))
         if self.refs and self.open_first:
             self.open_ref(self.refs[0])
+        self._watch_hangup()
+
+    def _watch_hangup(self) -> None:
+        """SIGHUP (the terminal closed) ends the app instead of leaving it spinning on a
+        dead terminal; the vehicle keeps flying under its own failsafe."""
+        import asyncio
+        import signal
+
+        try:
+            asyncio.get_running_loop().add_signal_handler(signal.SIGHUP, self._on_hangup)
+        except (NotImplementedError, RuntimeError, ValueError, AttributeError):  # no SIGHUP here
+            pass
+
+    def _on_hangup(self) -> None:
+        self.hangup = True
+        self.exit(return_code=129)
+
+    def action_quit_app(self) -> None:
+        """Quit; while the vehicle is armed only after a confirmation."""
+        if not self.session.armed:
+            self.exit()
+            return
+        from groundstation.tui.screens.dialogs import ConfirmScreen
+
+        st = self.session.status
+        mode = st.mode if st is not None else "?"
+
+        def answer(yes: bool | None) -> None:
+            if yes:
+                self.exit()
+
+        self.push_screen(ConfirmScreen(f"The vehicle is armed ({mode}). Quit anyway? The link closes and "
+                                       "the vehicle is left to its own failsafe (usually RTL on link loss).",
+                                       danger=True), answer)
 
     async def on_unmount(self) -> None:
         await self.session.close()
@@ -82,20 +121,21 @@ class UavplanApp(App[None]):
         from groundstation.tui.screens.scenario import ScenarioScreen
 
         cur = self.current_scenario_screen()
-        if against is None and cur is not None and ops.file_kind(ref) in ("path", "mission", "file") \
+        if against is None and cur is not None and opening.file_kind(ref) in ("path", "mission", "file") \
                 and not ref.endswith(".toml"):
             against = cur.scenario
         try:
-            opened = ops.open_ref(ref, against=against)
-        except ops.TuiError as e:
+            opened = opening.open_ref(ref, against=against)
+        except PipelineError as e:
             self.notify(str(e), title="cannot open", severity="error", timeout=8)
             return False
         except Exception as e:  # never crash on a file
             self.notify(f"{ref}: {type(e).__name__}: {e}", title="cannot open", severity="error", timeout=8)
             return False
-        if cur is not None and opened.scenario is cur.scenario and opened.path is not None:
-            cur.add_result(ops.path_result(cur.scenario, opened.path, opened.label), label=opened.label,
-                           mission=opened.mission)
+        if cur is not None and opened.scenario is cur.scenario and opened.result is not None:
+            label = cur.add_result(opened.result, label=opened.label, mission=opened.mission)
+            if opened.checked_against == "none":
+                cur.unchecked.add(label)
             self.notify(f"opened {Path(ref).name}: {opened.note}")
             return True
         while len(self.screen_stack) > 2:

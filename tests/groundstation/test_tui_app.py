@@ -12,7 +12,8 @@ import numpy as np
 import pytest
 
 from groundstation.tui.app import UavplanApp
-from groundstation.tui.screens.dialogs import HelpScreen, PromptScreen
+from groundstation.pipeline import opening, planning
+from groundstation.tui.screens.dialogs import ConfirmScreen, ExportScreen, HelpScreen, PromptScreen
 from groundstation.tui.screens.scenario import ScenarioScreen
 from groundstation.tui.screens.start import StartScreen
 from groundstation.tui.widgets import CostTable, MapWidget, VerifyTable
@@ -80,21 +81,23 @@ async def test_map1_plan_verify_export_upload_fly(tmp_path):
 
         # export: the default name in the export directory, then a .plan by name
         await pilot.press("e")
-        assert isinstance(app.screen, PromptScreen)
+        assert isinstance(app.screen, ExportScreen)
+        assert str(tmp_path) in str(app.screen.query_one("#export-abs").render())  # the absolute path
         await pilot.press("enter")
         out = tmp_path / "map1_ahapso_s1.waypoints"
         assert out.exists()
+        assert any(m.startswith(f"wrote {out} (wpl)") for m in messages(app)), messages(app)
         mission = formats.loads(out.read_text(), "wpl")
         assert len(mission.items) == len(res.path) + 2  # takeoff, speed, waypoints, land
         await pilot.press("e")
-        app.screen.query_one("#prompt-input").value = str(tmp_path / "m.plan")
+        app.screen.query_one("#export-file").value = str(tmp_path / "m.plan")
         await pilot.press("enter")
         plan_items = formats.loads((tmp_path / "m.plan").read_text(), "plan").items
         assert len(plan_items) == len(mission.items)
         assert all(a.same_as(b) for a, b in zip(plan_items, mission.items, strict=True))
         assert any(m.startswith("wrote") and "m.plan" in m for m in messages(app))
         await pilot.press("e")
-        app.screen.query_one("#prompt-input").value = str(tmp_path / "m.kml")
+        app.screen.query_one("#export-file").value = str(tmp_path / "m.kml")
         await pilot.press("enter")
         from missions import kml
 
@@ -109,7 +112,10 @@ async def test_map1_plan_verify_export_upload_fly(tmp_path):
                          what=f"upload (errors: {errors(app)})")
         assert app.session.mission_total == len(mission.items)
         assert len(app.session.emulator.emulator.missions.items()) == len(mission.items)
-        await pilot.press("s")
+        await pilot.press("s")  # the gate passes; the app asks before arming
+        await wait_until(pilot, lambda: isinstance(app.screen, ConfirmScreen), what="arm confirmation")
+        assert "Arm and start" in str(app.screen.query_one("#confirm-question").render())
+        await pilot.press("y")
         await wait_until(pilot, lambda: app.session.status.mission.current >= 3, timeout_s=90,
                          what="mission item 3")
         await wait_until(pilot, lambda: scr.query_one(MapWidget).vehicle is not None, what="vehicle on map")
@@ -155,9 +161,7 @@ async def test_env3_fpapf_and_compare_planners():
         await wait_until(pilot, lambda: scr.results and scr.planning is None, what="fpapf")
         res = next(iter(scr.results.values()))
         assert res.planner == "fpapf" and res.status == "exact"
-        from groundstation.tui import ops
-
-        names = ops.planners_for(scr.scenario)
+        names = planning.planners_for(scr.scenario)
         await pilot.press("right_square_bracket")
         assert scr.query_one("#planner").value == names[(names.index("fpapf") + 1) % len(names)]
         await pilot.press("left_square_bracket")
@@ -229,12 +233,12 @@ async def test_bad_files_show_error_notifications(tmp_path):
 
 
 async def test_start_screen_lists_scenarios_and_files_help_and_mission_file(tmp_path):
-    from groundstation.tui import ops
+    from missions.convert import path_to_mission
 
-    sc = ops.load_scenario("env2")
+    sc = opening.load_scenario("env2")
     path = np.array([sc.start, [50.0, 10.0, 12.0], sc.goal], dtype=float)
     f = tmp_path / "m.waypoints"
-    f.write_text(formats.dumps(ops.mission_for(sc, path), "wpl"))
+    f.write_text(formats.dumps(path_to_mission(sc, path), "wpl"))
     app = UavplanApp([str(f)], open_first=False)
     async with app.run_test(size=SIZE) as pilot:
         scr = app.screen
@@ -301,11 +305,10 @@ async def test_rerun_records_scene_plan_and_path(tmp_path):
 
 
 async def test_connect_url_uses_that_vehicle_and_shows_link_loss():
-    from groundstation.tui import ops
     from sitl.emulator import EmulatorThread
     from sitl.emulator.config import config_for_scenario
 
-    sc = ops.load_scenario("env1")
+    sc = opening.load_scenario("env1")
     emu = EmulatorThread(config_for_scenario(sc), ["udpin:127.0.0.1:0"], scenario=sc,
                          rng=np.random.default_rng(0)).start()
     try:
@@ -332,11 +335,10 @@ async def test_upload_and_fly_on_an_ardupilot_vehicle(tmp_path):
     their numbers (upload verified, the takeoff not overwritten, progress counts our items)."""
     from pymavlink.dialects.v20 import common as mavlink
 
-    from groundstation.tui import ops
     from sitl.emulator import EmulatorThread
     from sitl.emulator.config import config_for_scenario
 
-    sc = ops.load_scenario("map1")
+    sc = opening.load_scenario("map1")
     emu = EmulatorThread(config_for_scenario(sc, autopilot="ardupilot", speedup=10.0), ["udpin:127.0.0.1:0"],
                          scenario=sc, rng=np.random.default_rng(0)).start()
     try:
@@ -359,6 +361,10 @@ async def test_upload_and_fly_on_an_ardupilot_vehicle(tmp_path):
             assert len(stored) == total + 1  # the vehicle's home at 0, then ours
             assert stored[1].command == mavlink.MAV_CMD_NAV_TAKEOFF
             await pilot.press("s")
+            await wait_until(pilot, lambda: isinstance(app.screen, ConfirmScreen) or errors(app),
+                             what="arm confirmation")
+            assert not errors(app), errors(app)
+            await pilot.press("y")
             await wait_until(pilot, lambda: app.session.status.mission.current >= 3, timeout_s=90,
                              what=lambda: f"mission item 3 ({app.session.status.mission}, errors {errors(app)})")
             assert app.session.status.mission.total == total
@@ -376,7 +382,8 @@ async def test_upload_and_fly_on_an_ardupilot_vehicle(tmp_path):
 
 
 async def test_unexpected_errors_are_notifications_not_crashes(monkeypatch):
-    from groundstation.tui import formatting, ops
+    from groundstation.pipeline import build
+    from groundstation.tui import formatting
 
     app = UavplanApp(["env1"])
     async with app.run_test(size=SIZE) as pilot:
@@ -387,14 +394,14 @@ async def test_unexpected_errors_are_notifications_not_crashes(monkeypatch):
         def boom(*a, **k):
             raise RuntimeError("simulated bug")
 
-        monkeypatch.setattr(ops, "mission_for", boom)
-        monkeypatch.setattr(ops, "planner_params", boom)
+        monkeypatch.setattr(build, "default_export_name", boom)
+        monkeypatch.setattr(planning, "build_params", boom)
         monkeypatch.setattr(formatting, "render_map", boom)
-        await pilot.press("u", "p", "plus", "minus", "left")
+        await pilot.press("e", "p", "plus", "minus", "left")
         await pilot.pause()
         assert app.is_running and app.screen is scr
         errs = errors(app)
-        assert any("upload: RuntimeError: simulated bug" in e for e in errs)
+        assert any("export: RuntimeError: simulated bug" in e for e in errs)
         assert any("plan: RuntimeError: simulated bug" in e for e in errs)
         assert "simulated bug" in str(scr.query_one(MapWidget).render())
 

@@ -12,7 +12,7 @@ from dataclasses import replace
 import numpy as np
 
 from groundstation.link.telemetry import Battery, MissionProgress, Position, VehicleStatus
-from groundstation.tui import ops
+from groundstation.pipeline import opening
 from groundstation.tui.app import UavplanApp
 from groundstation.tui.widgets import VehiclePanel
 
@@ -25,11 +25,11 @@ def test_start_screen(snap_compare):
 
 def test_scenario_view_with_paths(snap_compare):
     # fixed paths, not a planner run: the snapshot must not change when an optimizer does
-    sc = ops.load_scenario("map1")
+    sc = opening.load_scenario("map1")
     s, g = np.asarray(sc.start, dtype=float), np.asarray(sc.goal, dtype=float)
     detour = np.array([s, [150.0, 600.0, 300.0], [500.0, 850.0, 320.0], g])
-    straight = ops.path_result(sc, np.array([s, g]), "straight")
-    res = replace(ops.path_result(sc, detour, "detour"), runtime_s=0.25, nit=300, nfev=15050)
+    straight = opening.path_status(sc, np.array([s, g]), "straight")
+    res = replace(opening.path_status(sc, detour, "detour"), runtime_s=0.25, nit=300, nfev=15050)
 
     async def run_before(pilot) -> None:
         scr = pilot.app.screen

@@ -1,8 +1,10 @@
 """Scenario view: map and side view, planning, results, verification, export, vehicle.
 
-Handlers only call :mod:`groundstation.tui.ops` (library wrappers) and
-:class:`groundstation.tui.vehicle.VehicleSession`; planning and verification run in
-thread workers that report back with messages, MAVLink runs on the app's loop.
+Handlers only call :mod:`groundstation.pipeline` (the same functions as the CLI) and its
+:class:`~groundstation.pipeline.vehicle.VehicleSession`; planning, verification and the
+pre-upload check run in thread workers that report back with messages, MAVLink runs on
+the app's loop. Every upload and every start goes through the pipeline's gate; a
+refusal is shown with its reason and overridden only by an explicit confirmation.
 """
 
 from __future__ import annotations
@@ -33,8 +35,14 @@ from textual.widgets import (
     TabPane,
 )
 
+from groundstation.pipeline import PipelineError, Refused, build, opening, planning
+from groundstation.pipeline.checks import (
+    CONTROLLER_CHOICES,
+    check_mission,
+    controllers_for,
+    run_verify,
+)
 from groundstation.tui import formatting as fm
-from groundstation.tui import ops
 from groundstation.tui.widgets import CostTable, MapWidget, ProfileWidget, VehiclePanel, VerifyTable
 
 TRAIL_MAX = 5000
@@ -48,8 +56,10 @@ def guarded(fn: F) -> F:
     def wrapper(self: Any, *args: Any, **kw: Any) -> Any:
         try:
             return fn(self, *args, **kw)
-        except ops.TuiError as e:
+        except PipelineError as e:
             self.error(str(e))
+        except Refused as e:
+            self.error(e.verdict.refusal())
         except Exception as e:
             self.error(f"{fn.__name__.removeprefix('action_')}: {type(e).__name__}: {e}")
         return None
@@ -60,7 +70,7 @@ def guarded(fn: F) -> F:
 class PlanProgress(Message):
     """A planner callback's progress, posted from the planning thread."""
 
-    def __init__(self, run: int, progress: ops.Progress) -> None:
+    def __init__(self, run: int, progress: planning.Progress) -> None:
         super().__init__()
         self.run = run
         self.progress = progress
@@ -78,7 +88,6 @@ class ScenarioScreen(Screen):
         Binding("n", "next_path", "Next path"),
         Binding("c", "connect", "Connect"),
         Binding("u", "upload", "Upload"),
-        Binding("a", "arm", "Arm", show=False),
         Binding("s", "start", "Start"),
         Binding("r", "rtl", "RTL", show=False),
         Binding("l", "land", "Land", show=False),
@@ -93,7 +102,7 @@ class ScenarioScreen(Screen):
         Binding("escape", "back", "Back"),
     ]
 
-    def __init__(self, opened: ops.Opened) -> None:
+    def __init__(self, opened: opening.Opened) -> None:
         super().__init__(id="scenario")
         self.opened = opened
         self.scenario = opened.scenario
@@ -106,15 +115,17 @@ class ScenarioScreen(Screen):
         self._cancel = threading.Event()
         self.planning: str | None = None
         self.plan_started = 0.0
-        self.last_progress: ops.Progress | None = None
+        self.last_progress: planning.Progress | None = None
         self.trail: list[np.ndarray] = []
         self.item_xy: np.ndarray | None = None  # (n, 3) local positions of the uploaded items (nan: none)
         self._vehicle_dirty = False
+        self.checks: dict[str, Any] = {}  # label -> pipeline MissionCheck of that very path
+        self.unchecked: set[str] = set()  # labels of missions of no known scenario
 
     # -- layout ---------------------------------------------------------------------------
     def compose(self) -> ComposeResult:
         sc = self.scenario
-        names = ops.planners_for(sc)
+        names = planning.planners_for(sc)
         yield Header(show_clock=False)
         with Horizontal(id="main"):
             with Vertical(id="left"):
@@ -124,7 +135,7 @@ class ScenarioScreen(Screen):
             with Vertical(id="side"):
                 yield Static(fm.scenario_summary(sc), id="scenario-info")
                 with Horizontal(id="plan-controls"):
-                    yield Select([(n, n) for n in names], value=ops.default_planner(sc), allow_blank=False,
+                    yield Select([(n, n) for n in names], value=planning.default_planner(sc), allow_blank=False,
                                  id="planner")
                     yield Input(placeholder="pop", type="integer", id="pop", tooltip="population (blank: default)")
                     yield Input(placeholder="iters", type="integer", id="iters",
@@ -138,7 +149,7 @@ class ScenarioScreen(Screen):
                         yield CostTable(id="costs")
                     with TabPane("Verify", id="verify"):
                         yield Select([(c.upper() if c != "all" else "PID + LQR + ELQR", c)
-                                      for c in ops.CONTROLLER_CHOICES], value="all", allow_blank=False,
+                                      for c in CONTROLLER_CHOICES], value="all", allow_blank=False,
                                      id="controllers")
                         yield VerifyTable(id="verify-table")
                         yield Static("not verified yet (v)", id="verdict")
@@ -148,9 +159,11 @@ class ScenarioScreen(Screen):
 
     def on_mount(self) -> None:
         self.sub_title = self.scenario.name
-        if self.opened.path is not None:
-            self.add_result(ops.path_result(self.scenario, self.opened.path, self.opened.label or "file"),
-                            mission=self.opened.mission)
+        if self.opened.result is not None:
+            label = self.add_result(self.opened.result, label=self.opened.label or "file",
+                                    mission=self.opened.mission)
+            if self.opened.checked_against == "none":
+                self.unchecked.add(label)
         self.query_one(MapWidget).focus()
         self.set_interval(0.2, self._refresh_vehicle)
         self.refresh_vehicle_panel()
@@ -169,15 +182,23 @@ class ScenarioScreen(Screen):
         try:
             return int(text)
         except ValueError:
-            raise ops.TuiError(f"{wid}: {text!r} is not an integer") from None
+            raise PipelineError(f"{wid}: {text!r} is not an integer") from None
 
     def active_result(self) -> Any:
         return self.results.get(self.active) if self.active else None
 
     def add_result(self, result: Any, *, label: str | None = None, mission: Any = None) -> str:
+        """Show a path under ``label``; a path replacing another of the same label drops
+        every verdict of the old one (verification, the pre-upload check)."""
         label = label or result.planner
         self.results.pop(label, None)
         self.results[label] = result
+        self.checks.pop(label, None)
+        self.unchecked.discard(label)
+        if self.report_of == label:
+            self.report, self.report_of = None, None
+            self.query_one(VerifyTable).clear(columns=True)
+            self.query_one("#verdict", Static).update(f"{label}: a new path, not verified yet (v)")
         if mission is not None:
             self.missions[label] = mission
         else:
@@ -231,8 +252,19 @@ class ScenarioScreen(Screen):
         if isinstance(self.focused, Input):
             self.query_one(MapWidget).focus()
             return
-        if len(self.app.screen_stack) > 2:
-            self.app.pop_screen()
+        if len(self.app.screen_stack) <= 2:
+            return
+        if self.session.armed:
+            from groundstation.tui.screens.dialogs import ConfirmScreen
+
+            def answer(yes: bool | None) -> None:
+                if yes:
+                    self.app.pop_screen()
+
+            self.app.push_screen(ConfirmScreen("The vehicle is armed. Leave this screen anyway? "
+                                               "(the link stays up)", danger=True), answer)
+            return
+        self.app.pop_screen()
 
     @guarded
     def action_next_path(self) -> None:
@@ -249,11 +281,11 @@ class ScenarioScreen(Screen):
         planner = str(self.query_one("#planner", Select).value)
         try:
             pop, iters, seed = self._int("pop"), self._int("iters"), self._int("seed")
-            params, _ = ops.planner_params(planner, pop=pop, iters=iters)
-        except ops.TuiError as e:
+            params = planning.build_params(planner, strict=False, pop=pop, iters=iters)
+        except PipelineError as e:
             self.error(str(e))
             return
-        total = ops.budget_of(planner, params)
+        total = planning.budget_of(planner, params)
         self._cancel.set()  # a previous run stops at its next callback
         self._cancel = threading.Event()
         self._run += 1
@@ -269,22 +301,17 @@ class ScenarioScreen(Screen):
     @work(thread=True, exclusive=True, group="plan", exit_on_error=False)
     def _plan_worker(self, run: int, planner: str, params: Any, seed: int | None, total: int,
                      cancel: threading.Event) -> None:
-        cb = ops.progress_callback(self.scenario, total, cancel, lambda p: self.post_message(PlanProgress(run, p)))
+        progress = planning.progress_callback(total, cancel, lambda p: self.post_message(PlanProgress(run, p)))
         logger = self.app.record("plan_logger", self.scenario, planner, planner_params=params)  # type: ignore[attr-defined]
-        if logger is not None:
-            inner = cb
-
-            def cb(*args: Any) -> bool:
-                logger(*args)
-                return inner(*args)
-
+        cb = planning.chain(logger, progress)
         try:
             try:
-                result = ops.run_plan(self.scenario, planner, params, seed, cb)
+                result = planning.run_plan(self.scenario, planner, params, rng=np.random.default_rng(seed),
+                                           callback=cb)
             finally:
                 if logger is not None:
                     logger.close()
-        except ops.TuiError as e:
+        except PipelineError as e:
             self.app.call_from_thread(self._plan_failed, run, str(e))
             return
         except Exception as e:  # a planner bug must not take the app down
@@ -304,7 +331,7 @@ class ScenarioScreen(Screen):
         if len(hist) > 200:
             hist = hist[:: max(len(hist) // 200, 1)]
         self.query_one(Sparkline).data = hist
-        label = ops.budget_unit(self.planning or "") or "call"
+        label = planning.budget_unit(self.planning or "") or "call"
         self.query_one("#plan-status", Static).update(
             f"{self.planning}: " + fm.progress_text(p.done, p.total, p.best, label) + "   x cancels")
 
@@ -360,8 +387,9 @@ class ScenarioScreen(Screen):
     @work(thread=True, exclusive=True, group="verify", exit_on_error=False)
     def _verify_worker(self, label: str, path: np.ndarray, controllers: str) -> None:
         try:
-            report = ops.run_verify(self.scenario, path, controllers)
-        except ops.TuiError as e:
+            report = run_verify(self.scenario, path, controllers=controllers_for(controllers), seed=0,
+                                source="verify")
+        except PipelineError as e:
             self.app.call_from_thread(self._verify_failed, str(e))
             return
         except Exception as e:
@@ -375,6 +403,11 @@ class ScenarioScreen(Screen):
 
     @guarded
     def _verify_done(self, label: str, report: Any) -> None:
+        res = self.results.get(label)
+        if res is None or not np.array_equal(np.asarray(res.path), np.asarray(report.waypoints)):
+            self.app.notify(f"{label}: the path changed while it was verified; verify again (v)",
+                            severity="warning")
+            return
         self.report, self.report_of = report, label
         path = self.results[label].path if label in self.results else None
         self.app.record("log_verify", self.scenario, report, waypoints=path)  # type: ignore[attr-defined]
@@ -393,25 +426,46 @@ class ScenarioScreen(Screen):
         if act is None:
             self.error("nothing to export: plan or open a path first")
             return
-        from groundstation.tui.screens.dialogs import PromptScreen
+        from pathlib import Path
 
-        default = ops.default_export_name(self.scenario, self.active or act.planner)
+        from groundstation.tui.screens.dialogs import ExportScreen
+
+        default = build.default_export_name(self.scenario, self.active or act.planner)
         base = getattr(self.app, "export_dir", None)
-        if base:
-            from pathlib import Path
-
-            default = str(Path(base) / default)
+        default = str((Path(base) if base else Path.cwd()) / default)
         path = np.asarray(act.path)
+        label = self.active or act.planner
 
-        def done(name: str | None) -> None:
-            if not name:
-                return
-            try:
-                self.app.notify(ops.write_export(self.scenario, path, name))
-            except ops.TuiError as e:
-                self.error(str(e))
+        def chosen(req: Any) -> None:
+            if req is not None:
+                self._export(label, path, req)
 
-        self.app.push_screen(PromptScreen("Export the active path to (.waypoints, .plan or .kml):", default), done)
+        self.app.push_screen(ExportScreen(default), chosen)
+
+    @guarded
+    def _export(self, label: str, path: np.ndarray, req: Any, overwrite: bool = False) -> None:
+        """The export the dialog asked for, through ``pipeline.build.export`` (the CLI's own);
+        an existing file is replaced only after a question."""
+        from groundstation.tui.screens.dialogs import ConfirmScreen
+
+        opts = build.BuildOptions(
+            mission=build.mission_options(frame=req.frame, end=req.end, speed_mps=req.speed_mps),
+            simplify_m=req.simplify_m, fence=req.fence, rally=req.rally)
+        target = build.output_target(req.filename)
+        build.export_format(target)
+        if target.exists() and not overwrite:
+            def answer(yes: bool | None) -> None:
+                if yes:
+                    self._export(label, path, req, overwrite=True)
+                else:
+                    self.app.notify(f"not exported: {target} kept")
+
+            self.app.push_screen(ConfirmScreen(f"{target} exists. Replace it?"), answer)
+            return
+        done = build.export(self.scenario, path, target, opts, overwrite=True, source=label)
+        for w in done.built.warnings:
+            self.app.notify(f"warning: {w}", severity="warning", timeout=8)
+        self.app.notify(done.line())
 
     # -- vehicle ---------------------------------------------------------------------------------
     @property
@@ -424,8 +478,12 @@ class ScenarioScreen(Screen):
 
             try:
                 msg = await coro
+            except Refused as e:
+                self.error(e.verdict.refusal())
             except LinkError as e:
                 self.error(f"{what}: {e}")
+            except PipelineError as e:
+                self.error(str(e))
             except Exception as e:  # anything from the link must not crash the app
                 self.error(f"{what} failed: {type(e).__name__}: {e}")
             else:
@@ -450,30 +508,101 @@ class ScenarioScreen(Screen):
 
     @guarded
     def action_upload(self) -> None:
+        """Check the active path (the pipeline's check: every leg, the band, flyability),
+        ask the gate, confirm an override, upload mission, fence and rally."""
         act = self.active_result()
         if act is None:
             self.error("nothing to upload: plan or open a path first")
             return
-        try:
-            mission = self.missions.get(self.active or "") or ops.mission_for(self.scenario, np.asarray(act.path))
-        except ops.TuiError as e:
-            self.error(str(e))
+        if not self.session.connected:
+            self.error("upload: not connected (press c to connect)")
             return
+        label = self.active or act.planner
+        path = np.asarray(act.path)
+        # an executable verdict of this very path is enough; a refusal by the controllers the
+        # operator picked is not the last word (the check flies all three)
+        report = self.report if self.report_of == label and self.report.executable else None
+        chk = self.checks.get(label)
+        if chk is not None:  # checked already (a new path under this label drops its check)
+            self._checked(label, path, chk)
+            return
+        self.app.notify(f"checking {label} before the upload ...", timeout=3)
+        self._check_worker(label, path, self.missions.get(label), report, label in self.unchecked)
+
+    @work(thread=True, exclusive=True, group="check", exit_on_error=False)
+    def _check_worker(self, label: str, path: np.ndarray, mission: Any, report: Any, unchecked: bool) -> None:
+        try:
+            if mission is None:  # a planned path: the mission the CLI would build (fence on)
+                built = build.build_mission(self.scenario, path, build.BuildOptions(), source=label)
+                mission, checked_path = built.mission, built.path
+            else:  # a mission file: as it is
+                checked_path = None
+            chk = check_mission(mission, scenario=None if unchecked else self.scenario, path=checked_path,
+                                rng=np.random.default_rng(0), report=report, source=label)
+        except PipelineError as e:
+            self.app.call_from_thread(self.error, str(e))
+            return
+        except Exception as e:
+            self.app.call_from_thread(self.error, f"upload check failed: {type(e).__name__}: {e}")
+            return
+        self.app.call_from_thread(self._checked, label, path, chk)
+
+    @guarded
+    def _checked(self, label: str, path: np.ndarray, chk: Any) -> None:
+        res = self.results.get(label)
+        if res is None or not np.array_equal(np.asarray(res.path), path):
+            self.app.notify(f"{label} changed while it was checked; press u again", severity="warning")
+            return
+        self.checks[label] = chk
+        for note in chk.notes:
+            self.app.notify(f"{label}: {note}", severity="warning", timeout=8)
+
+        async def go() -> str:
+            verdict = await self.session.upload_verdict(chk)
+            if verdict.ok:
+                return await self._upload(label, chk, force=False)
+            self._ask_override(verdict, f"Upload {label} anyway?",
+                               lambda: self._vehicle_job("upload", self._upload(label, chk, force=True)))
+            return ""
+
+        self._vehicle_job("upload", go())
+
+    def _ask_override(self, verdict: Any, question: str, then: Callable[[], None]) -> None:
+        """The gate refused: a confirmation dialog naming the reason; ``y`` overrides."""
+        from groundstation.tui.screens.dialogs import ConfirmScreen
+
+        why = "\n".join(f"- {r}" for r in verdict.reasons)
+        self.error(verdict.refusal())
+
+        def answer(yes: bool | None) -> None:
+            if yes:
+                then()
+            else:
+                self.app.notify(f"not done: {verdict.reason}")
+
+        self.app.push_screen(ConfirmScreen(f"{verdict.refusal()}\n\n{why}\n\n{question}", danger=True), answer)
+
+    async def _upload(self, label: str, chk: Any, *, force: bool) -> str:
         panel = self.query_one(VehiclePanel)
         self.action_tab("vehicle")
 
         def progress(phase: str, done: int, total: int) -> None:
             panel.upload_progress(done, total)
 
-        async def go() -> str:
-            rep = await self.session.upload(mission, progress)
-            self.app.record("log_mission", mission, scenario=self.scenario)  # type: ignore[attr-defined]
-            self.item_xy = self._items_local(mission)
-            self.trail.clear()
-            return (f"uploaded {rep.count} mission items of {self.active}"
-                    + (", verified by read-back" if rep.verified else "") + f" in {rep.upload_s + rep.verify_s:.2f} s")
-
-        self._vehicle_job("upload", go())
+        up = await self.session.upload(chk, force=force, progress=progress)
+        mission = chk.mission
+        self.app.record("log_mission", mission, scenario=self.scenario)  # type: ignore[attr-defined]
+        self.item_xy = self._items_local(mission)
+        self.trail.clear()
+        rep = up.reports[-1] if up.reports else None
+        extra = "".join(f", {r.count} {'fence' if r.mission_type == 1 else 'rally'} items"
+                        for r in up.reports[:-1])
+        forced = f" (forced despite: {up.verdict.reason})" if up.verdict.forced else ""
+        if rep is None:
+            return f"uploaded nothing of {label}"
+        return (f"uploaded {rep.count} mission items of {label}{extra}"
+                + (", verified by read-back" if rep.verified else "")
+                + f" in {rep.upload_s + rep.verify_s:.2f} s{forced}")
 
     def _items_local(self, mission: Any) -> np.ndarray:
         from missions.convert import geodetic_to_enu
@@ -485,36 +614,46 @@ class ScenarioScreen(Screen):
         return out
 
     @guarded
-    def action_arm(self) -> None:
-        async def go() -> str:
-            await self.session.arm()
-            return "armed"
-
-        self._vehicle_job("arm", go())
-
-    @guarded
     def action_start(self) -> None:
+        """Arm and start the uploaded mission: the gate again (the mission read back from the
+        vehicle must be the one checked), then a confirmation."""
+        from groundstation.tui.screens.dialogs import ConfirmScreen
+
+        if not self.session.connected:
+            self.error("start: not connected (press c to connect)")
+            return
+
         async def go() -> str:
-            await self.session.start()
-            return "mission started"
+            verdict = await self.session.start_verdict()
+            if not verdict.ok:
+                self._ask_override(verdict, "Arm and start anyway?",
+                                   lambda: self._vehicle_job("start", self._start(force=True)))
+                return ""
+            n = self.session.mission_total
+
+            def answer(yes: bool | None) -> None:
+                if yes:
+                    self._vehicle_job("start", self._start(force=False))
+                else:
+                    self.app.notify("not started")
+
+            self.app.push_screen(ConfirmScreen(f"Arm and start the mission ({n} items) now? "
+                                               f"(estimated {verdict.estimate_s / 60:.1f} min)"), answer)
+            return ""
 
         self._vehicle_job("start", go())
 
+    async def _start(self, *, force: bool) -> str:
+        verdict = await self.session.start(force=force)
+        return "mission started" + (f" (forced despite: {verdict.reason})" if verdict.forced else "")
+
     @guarded
     def action_rtl(self) -> None:
-        async def go() -> str:
-            await self.session.rtl()
-            return "returning to launch"
-
-        self._vehicle_job("RTL", go())
+        self._vehicle_job("RTL", self.session.command("rtl"))
 
     @guarded
     def action_land(self) -> None:
-        async def go() -> str:
-            await self.session.land()
-            return "landing"
-
-        self._vehicle_job("land", go())
+        self._vehicle_job("land", self.session.command("land"))
 
     def vehicle_changed(self) -> None:
         """Telemetry arrived (called on the app's loop); drawn by the next 5 Hz refresh."""

@@ -9,7 +9,7 @@ from textual.screen import Screen
 from textual.widgets import Footer, Header, OptionList, Static
 from textual.widgets.option_list import Option
 
-from groundstation.tui.ops import Entry
+from groundstation.pipeline.opening import Entry
 
 
 def entry_prompt(e: Entry) -> Text:
