@@ -112,7 +112,7 @@ def bench_terrain_cmd(
     rerun_spawn: RerunSpawnOpt = False,
 ) -> None:
     """The paper's Map 1/2 table: worst/best/mean/std of final fitness per planner per map."""
-    from groundstation.cli.cmd_plan import build_params  # strict: an option a planner lacks is bad input
+    from groundstation.cli.cmd_plan import build_params
     from groundstation.experiments.common import names
     from groundstation.experiments.terrain import TerrainSettings, run_terrain, terrain_pngs
 
