@@ -11,8 +11,8 @@ import time
 import numpy as np
 import pytest
 
-from groundstation.tui.app import UavplanApp
 from groundstation.pipeline import opening, planning
+from groundstation.tui.app import UavplanApp
 from groundstation.tui.screens.dialogs import ConfirmScreen, ExportScreen, HelpScreen, PromptScreen
 from groundstation.tui.screens.scenario import ScenarioScreen
 from groundstation.tui.screens.start import StartScreen
