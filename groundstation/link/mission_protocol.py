@@ -155,6 +155,10 @@ class Upload(Transfer):
             self.deadline = now + self.timeouts.item_s
             return [self.messages[seq]]
         if t == "MISSION_ACK":
+            if msg.type == mavlink.MAV_MISSION_OPERATION_CANCELLED and self.state == "count":
+                # Before its first request the vehicle has nothing of ours to cancel: this is
+                # the end of an earlier transfer we abandoned (Ctrl-C), crossing our COUNT.
+                return []
             if msg.type == ACCEPTED:
                 # Only an ACK after the last item (or for an empty list) ends the upload;
                 # an earlier one is a duplicate or a left-over of a previous transfer.

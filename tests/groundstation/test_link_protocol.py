@@ -104,6 +104,19 @@ def test_upload_ignores_early_accept_and_other_mission_type():
     assert out == []
 
 
+def test_upload_outlives_the_cancel_of_an_abandoned_transfer_but_not_a_later_one():
+    cancelled = mavlink.MAV_MISSION_OPERATION_CANCELLED
+    up = Upload(make_items(2), target=VEHICLE, timeouts=TO)
+    up.start(0.0)
+    # the vehicle timing out the upload we abandoned, arriving after our new COUNT
+    up.on_message(veh("mission_ack", target_system=255, target_component=190, type=cancelled), 0.01)
+    assert not up.done
+    out = up.on_message(veh("mission_request_int", target_system=255, target_component=190, seq=0), 0.02)
+    assert [m.seq for m in out] == [0]
+    up.on_message(veh("mission_ack", target_system=255, target_component=190, type=cancelled), 0.03)
+    assert up.done and isinstance(up.error, MissionAckError) and up.error.code == cancelled
+
+
 def test_upload_resends_count_then_times_out():
     up = Upload(make_items(4), target=VEHICLE, timeouts=TO)
     up.start(0.0)
