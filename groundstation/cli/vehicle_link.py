@@ -74,14 +74,28 @@ class Source:
 
 def load_source(path: Path, *, scenario: str | None, seed: int, rally: bool = False, fence: bool = True,
                 simplify: float | None = None, end: str = "land", frame: str = "relative",
-                speed: float | None = None) -> Source:
-    """Open a path or mission file and check it (bad input: UserError)."""
+                speed: float | None = None, force: bool = False) -> Source:
+    """Open a path or mission file and check it (bad input: UserError).
+
+    A path file that names another scenario than ``--scenario`` is refused naming both
+    (the pipeline's words); with ``--force`` it is checked against ``--scenario``.
+    """
     from groundstation.pipeline import build, check_mission, opening
 
     try:
         kind = opening.file_kind(path)
         if kind == "path":
-            op = opening.open_path_file(path, scenario=scenario)
+            if scenario is None:
+                op = opening.open_path_file(path)
+            else:
+                given = opening.load_scenario(scenario)
+                try:
+                    op = opening.open_path_file(path, against=given)
+                except PipelineError as e:
+                    if not force:
+                        raise
+                    op = opening.open_path_file(path, scenario=scenario)  # other bad input raises again
+                    typer.echo(f"warning: checked against {given.name} (--force) despite: {e}", err=True)
             opts = build.BuildOptions(mission=build.mission_options(frame=frame, end=end, speed_mps=speed),
                                       simplify_m=simplify, fence=fence, rally=rally)
             built = build.build_mission(op.scenario, op.path, opts, source=str(path))
@@ -185,7 +199,7 @@ def upload_cmd(
     key = _key(signing_key)
     limits = _limits(launch_tolerance, endurance)
     src = load_source(file, scenario=scenario, seed=seed, rally=rally, fence=fence, simplify=simplify,
-                      end=end, frame=frame, speed=speed)
+                      end=end, frame=frame, speed=speed, force=force)
     _precheck(file, src, force, "upload")
 
     async def go() -> Any:
@@ -356,7 +370,7 @@ def _fly(file: Path, *, connect: str | None, signing_key: str | None, no_verify:
         raise UserError("--speedup must be > 0")
     check_path(rerun)
     key = _key(signing_key)
-    src = load_source(file, scenario=scenario, seed=seed, **build)
+    src = load_source(file, scenario=scenario, seed=seed, force=force, **build)
     _precheck(file, src, force, "upload" if upload else "start")
     extra: list[Callable[[VehicleStatus], None]] = []
     tty = sys.stderr.isatty()
