@@ -134,7 +134,7 @@ def _warn_forced(file: Path, verdict: Any) -> None:
     if verdict.stage == "upload" or not verdict.forced:
         for note in verdict.notes:
             typer.echo(f"warning: {file}: {note}", err=True)
-    if verdict.forced:
+    if verdict.forced and verdict.allowed:
         typer.echo(f"warning: {file}: {verdict.stage} forced (--force) despite: {verdict.reason}", err=True)
 
 
@@ -152,7 +152,8 @@ def _run(file: Path, coro_fn: Callable[[], Any]) -> Any:
     except ConnectionUrlError as e:
         raise UserError(str(e)) from None
     except Refused as e:
-        raise JobFailed(f"{file}: {e.verdict.refusal()}; --force goes ahead anyway") from None
+        hint = "" if e.verdict.forced else "; --force goes ahead anyway"  # forced: no override lifts it
+        raise JobFailed(f"{file}: {e.verdict.refusal()}{hint}") from None
     except LinkError as e:
         raise JobFailed(str(e)) from None
 

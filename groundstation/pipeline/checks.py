@@ -107,6 +107,9 @@ class Verdict:
     notes: tuple[str, ...] = ()
     forced: bool = False
     estimate_s: float = math.nan
+    #: reasons no override lifts (starting with no mission aboard: the vehicle would arm,
+    #: be refused MISSION_START and stay armed on the ground)
+    final: tuple[str, ...] = ()
 
     @property
     def ok(self) -> bool:
@@ -114,8 +117,8 @@ class Verdict:
 
     @property
     def allowed(self) -> bool:
-        """Go ahead: nothing refused it, or the operator overrode the refusal."""
-        return self.ok or self.forced
+        """Go ahead: nothing refused it, or the operator overrode a refusal that can be."""
+        return self.ok or (self.forced and not self.final)
 
     @property
     def reason(self) -> str:
@@ -394,6 +397,7 @@ def gate(check: MissionCheck, *, stage: Stage = "upload", vehicle: VehicleFacts 
     """
     lim = limits or GateLimits()
     reasons = list(check.reasons)
+    final: tuple[str, ...] = ()
     if stage == "start" and vehicle is None:
         reasons.append("no vehicle state (not connected)")
     if vehicle is not None:
@@ -402,5 +406,7 @@ def gate(check: MissionCheck, *, stage: Stage = "upload", vehicle: VehicleFacts 
         why = aboard_reason(check, aboard)
         if why:
             reasons.append(why)
+        if not aboard:
+            final = (why,)
     return Verdict(stage=stage, reasons=tuple(reasons), notes=check.notes, forced=force and bool(reasons),
-                   estimate_s=check.estimate_s)
+                   estimate_s=check.estimate_s, final=final)

@@ -38,8 +38,8 @@ import numpy as np
 SAFE_ENV3 = [[10.0, 10.0, 10.0], [10.0, 30.0, 12.0], [25.0, 40.0, 12.0]]
 #: Another one from the same launch point, with as many waypoints (and so mission items).
 SAFE_ENV3_B = [[10.0, 10.0, 10.0], [10.0, 30.0, 12.0], [30.0, 30.0, 12.0]]
-#: env3: legs 0 and 1 clear, leg 2 along the diagonal through three cylinders.
-COLLIDING_ENV3 = [[10.0, 10.0, 10.0], [10.0, 40.0, 12.0], [30.0, 40.0, 12.0], [190.0, 190.0, 15.0]]
+#: env3: legs 0 and 1 clear, leg 2 along the diagonal through cylinders 6, 10 and 11 (1-based).
+COLLIDING_ENV3 = [[10.0, 10.0, 10.0], [10.0, 20.0, 10.0], [20.0, 20.0, 10.0], [190.0, 190.0, 15.0]]
 #: env3: a vertical zig-zag (1 m apart, 5 <-> 35 m) at the full climb and descent rates.
 UNFLYABLE_ENV3 = [[20.0, 20.0, 5.0]] + [[20.0 + i, 20.0, 5.0 + (30.0 if i % 2 else 0.0)] for i in range(1, 7)]
 #: A map1 path that would also be clear and inside the bounds of env3.

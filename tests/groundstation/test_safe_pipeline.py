@@ -30,6 +30,7 @@ from groundstation.pipeline import vehicle as ops  # noqa: E402
 
 emulator = pytest.importorskip("sitl.emulator")
 from missions import formats  # noqa: E402
+from missions.mission import Mission  # noqa: E402
 from missions.scenarios import load_scenario  # noqa: E402
 
 #: Deadline for a state the emulator should reach (s): generous, on two busy cores.
@@ -231,13 +232,21 @@ def test_start_with_no_mission_aboard(tmp_path, monkeypatch, capsys):
         code, _, err = cli(monkeypatch, capsys, "start", str(f), "--connect", url)
         assert code == 1 and error_lines(err) == [refused_line(f, "start", v.reason)], err
         assert not emu.emulator.vehicle.armed
-        # Forcing cannot fly a mission that is not there: the gate lets it through, the
-        # vehicle refuses to start an empty mission, and nothing takes off.
-        code, _, err = cli(monkeypatch, capsys, "start", str(f), "--connect", url, "--force",
-                           "--max-flight", "5")
-        assert f"start forced (--force) despite: {v.reason}" in err, err
-        assert code == 1 and error_lines(err), err
-        assert aboard(emu) == () and emu.emulator.vehicle.on_ground
+        # No override: forcing cannot fly a mission that is not there (before, the vehicle
+        # was armed, refused MISSION_START and stayed armed on the ground).
+        fv = gate(chk, stage="start", vehicle=facts, aboard=[], force=True)
+        assert fv.forced and not fv.allowed and fv.final == (v.reason,)
+        with pytest.raises(Refused) as e:
+            on_link(url, lambda veh: ops.start(veh, chk, force=True))
+        assert e.value.verdict.reason == v.reason and not emu.emulator.vehicle.armed
+        code, _, err = cli(monkeypatch, capsys, "start", str(f), "--connect", url, "--force")
+        assert code == 1 and error_lines(err) == [f"error: {f}: refused to start: {v.reason}"], err
+        assert "forced" not in err and not emu.emulator.vehicle.armed
+        # what is overridable stays so: a mission aboard that was not uploaded from here
+        on_link(url, lambda veh: ops.upload(veh, chk))
+        unknown = gate(check_mission(Mission(home=chk.mission.home), scenario=None, rng=np.random.default_rng(0)),
+                       stage="start", vehicle=facts, aboard=aboard(emu), force=True)
+        assert "was not checked and uploaded from here" in unknown.reason and unknown.allowed
 
 
 def test_stale_verdict(tmp_path, monkeypatch, capsys):
