@@ -9,8 +9,8 @@ of its own, its test fails.
 
 The paths are hand-made (no planner runs) and were checked once with the pipeline:
 
-* ``colliding``: env3, legs 0 and 1 clear, leg 2 cuts obstacles 6, 10 and 11 (the
-  diagonal the scenario's description names);
+* ``colliding``: env3, legs 0 and 1 clear, leg 2 (10 -> 15 m high) cuts cylinders 6, 10
+  and 11 (1-based; the diagonal the scenario's description names);
 * ``band``: spso (band 100-200 m above ground): from the start, 150 m above ground,
   climbing to about 250 m above ground; inside the bounds, clear of terrain and threats,
   flyable;
@@ -20,7 +20,8 @@ The paths are hand-made (no planner runs) and were checked once with the pipelin
   ``sitl.verify`` finds no controller that flies it (seed 0; also seeds 0-7);
 * ``away``: a flyable env3 path; the vehicle stands 1 km east of its launch point;
 * ``other_scenario``: a map1 path file opened (checked) against env3;
-* ``nothing_aboard``: a flyable env3 path; start with nothing uploaded;
+* ``nothing_aboard``: a flyable env3 path; start with nothing uploaded (no override:
+  ``Verdict.final``);
 * ``stale``: two flyable env3 paths A and B from the same launch point with the same
   number of items; A is checked and uploaded, B is started (or: the check of A is
   gated with B aboard).

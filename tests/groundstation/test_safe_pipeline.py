@@ -131,6 +131,15 @@ def test_colliding_waypoints_file_with_scenario_names_the_leg(tmp_path, monkeypa
     """Issue 19, done when: upload / fly of a colliding .waypoints with --scenario env3 exit
     1 naming the leg; with --force it uploads. Without a scenario it is unchecked, said so."""
     case = uc.case_colliding(tmp_path)
+    from planners.geometry import first_collision
+
+    sc, p = load_scenario("env3"), case.waypoints[0]
+    assert first_collision(sc, p[:3]) is None and first_collision(sc, p)[0] == 2
+    a, b = p[2, :2], p[3, :2]  # leg 2 cuts three cylinders (their tops are above it)
+    s = np.clip([(np.subtract(o.center[:2], a) @ (b - a)) / ((b - a) @ (b - a)) for o in sc.obstacles], 0, 1)
+    cut = [i + 1 for i, (o, t) in enumerate(zip(sc.obstacles, s, strict=True))
+           if np.linalg.norm(a + t * (b - a) - o.center[:2]) < o.radius and o.height > p[3, 2]]
+    assert cut == [6, 10, 11]
     op = opening.open_path_file(case.files[0])
     wpl = build.export(op.scenario, op.path, tmp_path / "colliding.waypoints").path
     mission = formats.loads(wpl.read_text(), "wpl")
@@ -290,7 +299,8 @@ EXPORT_OPTIONS = ["--simplify", "1", "--end", "rtl", "--frame", "amsl", "--speed
 @pytest.mark.parametrize(("ext", "extra"), [(".waypoints", []), (".plan", ["--rally"])])
 def test_export_same_bytes_from_cli_and_pipeline(ext, extra, tmp_path, monkeypatch, capsys):
     # a planned-looking path: SAFE_ENV3 resampled every 2 m (simplify has work to do)
-    legs = [np.linspace(a, b, 8, endpoint=False) for a, b in zip(uc.SAFE_ENV3[:-1], uc.SAFE_ENV3[1:])]
+    legs = [np.linspace(a, b, 8, endpoint=False) for a, b in zip(uc.SAFE_ENV3[:-1], uc.SAFE_ENV3[1:],
+                                                                  strict=True)]
     wps = np.concatenate([*legs, [uc.SAFE_ENV3[-1]]]).tolist()
     f = uc.write_path(tmp_path, "planned.json", "env3", wps, planner="fpapf")
     cli_out, api_out = tmp_path / f"cli{ext}", tmp_path / f"api{ext}"
