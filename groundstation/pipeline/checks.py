@@ -341,10 +341,19 @@ def _distance_text(d: float) -> str:
     return f"{d / 1000:,.1f} km" if d >= 10e3 else f"{d:.1f} m"
 
 
+def horizontal_distance_m(at: tuple[float, float], home: tuple[float, ...]) -> float:
+    """Horizontal distance (m) of ``at`` (lat, lon) from ``home`` (lat, lon, alt) on the
+    WGS84 ellipsoid (pymap3d's ENU; a spherical formula is 0.3 % off at 47 deg N)."""
+    import pymap3d
+
+    if not all(math.isfinite(v) for v in (*at, home[0], home[1])):
+        return math.nan
+    e, n, _ = pymap3d.geodetic2enu(at[0], at[1], home[2], home[0], home[1], home[2])
+    return float(math.hypot(e, n))
+
+
 def vehicle_reasons(check: MissionCheck, vehicle: VehicleFacts, limits: GateLimits) -> list[str]:
     """Position valid, on the ground at the launch point, battery enough (in that order)."""
-    from groundstation.pipeline.opening import _distance_m
-
     out: list[str] = []
     if not vehicle.link_ok:
         out.append("no link to the vehicle")
@@ -356,7 +365,7 @@ def vehicle_reasons(check: MissionCheck, vehicle: VehicleFacts, limits: GateLimi
     else:
         if vehicle.landed in ("in_air", "taking_off", "landing"):
             out.append(f"the vehicle is in the air ({vehicle.landed.replace('_', ' ')})")
-        d = _distance_m((lat, lon), (check.mission.home[0], check.mission.home[1]))
+        d = horizontal_distance_m((lat, lon), check.mission.home)
         if d > limits.launch_tolerance_m:
             out.append(f"the vehicle is {_distance_text(d)} from the mission's launch point "
                        f"(limit {limits.launch_tolerance_m:g} m)")

@@ -64,3 +64,53 @@ def test_python_m_tui_opens_a_scenario():
     seen, code, text = run_in_terminal([sys.executable, "-m", "groundstation.tui", "env3"], b"env3 (obstacles)")
     assert seen is not None, text[-2000:]
     assert code == 0 and "Traceback" not in text
+
+
+def test_lost_terminal_sighup_ends_the_app_cleanly(tmp_path):
+    """A closed tmux/ssh session sends SIGHUP: the app exits (129) and says so on stderr,
+    instead of spinning on a dead terminal."""
+    import signal
+
+    err_file = tmp_path / "stderr.txt"
+    pid, fd = pty.fork()
+    if pid == 0:  # child: the terminal is the pty, stderr a file (it outlives the terminal)
+        os.environ["TERM"] = "xterm-256color"
+        e = os.open(str(err_file), os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
+        os.dup2(e, 2)
+        os.execv(sys.executable, [sys.executable, "-c", "from groundstation.console import main; main()",
+                                  "run", "env1"])
+    fcntl.ioctl(fd, termios.TIOCSWINSZ, struct.pack("HHHH", 50, 160, 0, 0))
+    t0 = time.perf_counter()
+
+    def screen() -> bytes:  # Textual draws on stderr (sys.__stderr__), here the file
+        return ANSI.sub(b"", err_file.read_bytes()) if err_file.exists() else b""
+
+    try:
+        while time.perf_counter() - t0 < 60 and b"env1 (obstacles)" not in screen():
+            if select.select([fd], [], [], 0.05)[0]:
+                try:
+                    os.read(fd, 65536)
+                except OSError:
+                    break
+        assert b"env1 (obstacles)" in screen(), screen()[-2000:]
+        os.kill(pid, signal.SIGHUP)
+        t1 = time.perf_counter()
+        done = 0
+        while time.perf_counter() - t1 < 20:
+            done, status = os.waitpid(pid, os.WNOHANG)
+            if done:
+                break
+            if select.select([fd], [], [], 0.1)[0]:
+                try:
+                    os.read(fd, 65536)
+                except OSError:
+                    pass
+        if not done:
+            os.kill(pid, signal.SIGKILL)
+            os.waitpid(pid, 0)
+            pytest.fail("the app still ran 20 s after SIGHUP")
+    finally:
+        os.close(fd)
+    assert os.waitstatus_to_exitcode(status) == 129
+    err = screen().decode(errors="replace")
+    assert "terminal lost (SIGHUP)" in err and "failsafe" in err and "Traceback" not in err, err[-2000:]

@@ -121,6 +121,7 @@ class ScenarioScreen(Screen):
         self._vehicle_dirty = False
         self.checks: dict[str, Any] = {}  # label -> pipeline MissionCheck of that very path
         self.unchecked: set[str] = set()  # labels of missions of no known scenario
+        self.refusals: list[Any] = []  # every Verdict the gate refused with, in order
 
     # -- layout ---------------------------------------------------------------------------
     def compose(self) -> ComposeResult:
@@ -572,6 +573,7 @@ class ScenarioScreen(Screen):
         from groundstation.tui.screens.dialogs import ConfirmScreen
 
         why = "\n".join(f"- {r}" for r in verdict.reasons)
+        self.refusals.append(verdict)
         self.error(verdict.refusal())
 
         def answer(yes: bool | None) -> None:
