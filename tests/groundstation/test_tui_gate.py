@@ -166,7 +166,7 @@ async def test_start_of_a_mission_that_changed_aboard_is_refused_then_forced(tmp
 
 async def test_a_safe_path_uploads_and_starts_after_one_confirmation(tmp_path, emulator_for):
     case = cases.CASES["nothing_aboard"](tmp_path)  # the safe env3 path, vehicle on its launch point
-    emu, url = emulator_for(case)
+    emu, url = emulator_for(case, speedup=1.0)  # real time: still armed while Ctrl+Q and Esc are tried
     app = UavplanApp([str(case.files[0])], connect=url)
     async with app.run_test(size=SIZE) as pilot:
         await connect(pilot, app)
