@@ -247,3 +247,48 @@ async def test_opened_notice_shows_the_recomputed_status(tmp_path):
         opened = [m for m in messages(app) if m.startswith("opened claims_exact.json")]
         assert opened and "failed (collision on leg 2)" in opened[0], messages(app)
         assert app.screen.results[app.screen.active].status == "failed"
+
+
+@pytest.mark.parametrize("ext", ["waypoints", "plan"])
+async def test_app_export_equals_cli_export_with_the_same_options(ext, tmp_path):
+    """The export dialog's options are the CLI's: the same path, the same options, the
+    same bytes (and an existing file is replaced only after a question)."""
+    from typer.testing import CliRunner
+
+    import groundstation.cli  # noqa: F401  (registers the commands)
+    from groundstation.cli.app import app as cli
+
+    f = cases.write_path(tmp_path, "p.json", "env3", cases.SAFE_ENV3)
+    cli_out = tmp_path / f"cli.{ext}"
+    extra = ["--rally"] if ext == "plan" else []
+    r = CliRunner().invoke(cli, ["export", str(f), "--out", str(cli_out), "--end", "rtl", "--frame", "amsl",
+                                 "--speed", "3", "--simplify", "1", *extra])
+    assert r.exit_code == 0, r.output
+    app_out = tmp_path / f"app.{ext}"
+    app = UavplanApp([str(f)])
+    async with app.run_test(size=SIZE) as pilot:
+        await pilot.press("e")
+        await wait_until(pilot, lambda: bool(app.screen.query("#export-file")), what="export dialog")
+        d = app.screen
+        d.query_one("#export-file").value = str(app_out)
+        d.query_one("#export-end").value = "rtl"
+        d.query_one("#export-frame").value = "amsl"
+        d.query_one("#export-speed").value = "3"
+        d.query_one("#export-simplify").value = "1"
+        d.query_one("#export-rally").value = ext == "plan"
+        d.query_one("#export-file").focus()
+        await pilot.press("enter")
+        await wait_until(pilot, app_out.exists, what=lambda: f"the app's export ({errors(app)})")
+        assert app_out.read_bytes() == cli_out.read_bytes()
+        # again to the same file: a question first; n keeps the file as it is
+        before = app_out.stat().st_mtime_ns
+        await pilot.press("e")
+        await wait_until(pilot, lambda: bool(app.screen.query("#export-file")), what="export dialog")
+        app.screen.query_one("#export-file").value = str(app_out)
+        app.screen.query_one("#export-file").focus()
+        await pilot.press("enter")
+        await wait_until(pilot, lambda: dialog_up(app), what="replace question")
+        assert "exists" in question(app) and str(app_out) in question(app)
+        await pilot.press("n")
+        await pilot.pause()
+        assert app_out.stat().st_mtime_ns == before
