@@ -38,7 +38,7 @@ HOME = Home(lat=47.397742, lon=8.545594, alt=488.0)
 
 def quick(name: str, kind: str):
     if kind == "terrain":
-        return TerrainPlannerParams(pop_size=6, max_iter=3, n_waypoints=3)
+        return TerrainPlannerParams(pop_size=8, max_iter=3, n_waypoints=3)  # pagmo: pop >= 7
     if name in ("rrt", "rrtstar", "informed-rrtstar", "bitstar") or name.endswith("-clearance"):
         return OMPLParams(time_limit_s=5.0, max_checks=60)
     if name == "gwoapf":
