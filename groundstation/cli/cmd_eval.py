@@ -15,14 +15,7 @@ from typing import Annotated, Any
 import typer
 
 from groundstation.cli.app import JobFailed, UserError, app, emit_json
-from missions.pathfile import PathFileError, loads
-from missions.scenarios import ScenarioError, load_scenario
 from planners.ahp import PAPER_MATRIX, ahp_weights, parse_matrix
-from planners.cost import cost_dict
-from planners.metrics import path_metrics
-
-#: Relative tolerance when comparing a file's stored cost with the recomputed one.
-STORED_RTOL = 1e-6
 
 
 def _fmt(v: Any) -> str:
@@ -33,42 +26,15 @@ def _fmt(v: Any) -> str:
     return str(v)
 
 
-def _same(a: float, b: float) -> bool:
-    if math.isinf(a) or math.isinf(b):
-        return a == b
-    return math.isclose(a, b, rel_tol=STORED_RTOL, abs_tol=1e-9)
-
-
 def evaluate_document(scenario_ref: str, path_file: Path, *, dense: bool | None = None) -> dict[str, Any]:
-    """Load scenario and path file, recompute cost and metrics (bad input -> UserError)."""
+    """``pipeline.opening.evaluate_path_file`` (bad input -> UserError)."""
+    from groundstation.pipeline import PipelineError
+    from groundstation.pipeline.opening import evaluate_path_file
+
     try:
-        sc = load_scenario(scenario_ref)
-    except ScenarioError as e:
+        return evaluate_path_file(scenario_ref, path_file, dense=dense)
+    except PipelineError as e:
         raise UserError(str(e)) from None
-    try:
-        text = path_file.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as e:
-        raise UserError(f"{path_file}: cannot read: {getattr(e, 'strerror', None) or e}") from None
-    try:
-        doc = loads(text)
-    except PathFileError as e:
-        raise UserError(f"{path_file}: {e}") from None
-    c = cost_dict(sc, doc.waypoints, dense=dense)
-    m = path_metrics(sc, doc.waypoints)
-    stored = {k: v for k, v in doc.cost.items() if k in c}
-    mismatch = sorted(k for k, v in stored.items() if not _same(v, c[k]))
-    return {
-        "scenario": sc.name,
-        "path_file": str(path_file),
-        "file_scenario": doc.scenario,
-        "planner": doc.planner,
-        "status": doc.status,
-        "cost": c,
-        "metrics": m,
-        "stored_cost": stored,
-        "stored_cost_matches": not mismatch,
-        "stored_cost_mismatch": mismatch,
-    }
 
 
 @app.command("evaluate")

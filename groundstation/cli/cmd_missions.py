@@ -21,16 +21,13 @@ from typing import Annotated, Any
 import typer
 
 from groundstation.cli.app import app, emit_json, fail
-from groundstation.fileio import atomic_write_text
-from missions import formats, pathfile
+from missions import formats
 from missions.convert import (
     MissionOptions,
     geodetic_to_enu,
-    mission_to_path,
 )
 from missions.items import Cmd, MissionItem
-from missions.mission import Mission, MissionFileError
-from missions.scenarios import ScenarioError, load_scenario
+from missions.mission import Mission
 from planners.scenario import Scenario
 
 
@@ -52,24 +49,13 @@ class FrameChoice(StrEnum):
 
 
 def _scenario(ref: str) -> Scenario:
+    from groundstation.pipeline import PipelineError
+    from groundstation.pipeline.opening import load_scenario
+
     try:
         return load_scenario(ref)
-    except ScenarioError as e:
+    except PipelineError as e:
         fail(str(e))
-
-
-def _read(path: Path) -> str:
-    try:
-        return path.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as e:
-        fail(f"{path}: cannot read: {getattr(e, 'strerror', None) or e}")
-
-
-def _write(path: Path, text: str) -> None:
-    try:
-        atomic_write_text(path, text)
-    except OSError as e:
-        fail(f"{path}: cannot write: {e.strerror or e}")
 
 
 def command_name(command: int) -> str:
@@ -181,14 +167,16 @@ def _is_kml(file: Path, fmt: Any) -> bool:
 
 
 def _write_path(file: Path, out: Path | None, scenario: str, path: Any, name: str, what: str) -> None:
-    """``--out``: the imported path as a path file naming ``scenario`` as given (a bundled
-    name or a file), at least 2 points."""
+    """``--out``: the imported path as a path file naming ``scenario`` as given."""
+    from groundstation.pipeline import PipelineError
+    from groundstation.pipeline.opening import write_imported_path
+
     if out is None:
         return
-    if len(path) < 2:
-        fail(f"{file}: fewer than 2 {what}; no path to write")
-    _write(out, pathfile.dumps(pathfile.PathDoc(waypoints=path, scenario=scenario,
-                                                planner=f"import:{name}", status="exact")))
+    try:
+        write_imported_path(path, out, scenario, name, what, str(file))
+    except PipelineError as e:
+        fail(str(e))
 
 
 def _echo_path(sc: Scenario | None, path: Any, out: Path | None) -> None:
@@ -200,12 +188,13 @@ def _echo_path(sc: Scenario | None, path: Any, out: Path | None) -> None:
 
 def _import_kml(file: Path, scenario: str | None, out: Path | None, json: bool) -> None:
     """``uavplan import`` of a KML: the (lat, lon, alt AMSL) line, and the path with --scenario."""
-    from missions import kml
+    from groundstation.pipeline import PipelineError
+    from groundstation.pipeline.opening import read_kml_line
 
     try:
-        geo = kml.loads(_read(file))
-    except MissionFileError as e:
-        fail(f"{file}: {e}")
+        geo = read_kml_line(file)
+    except PipelineError as e:
+        fail(str(e))
     sc = _scenario(scenario) if scenario else None
     path = None
     if sc is not None:
@@ -223,18 +212,13 @@ def _import_kml(file: Path, scenario: str | None, out: Path | None, json: bool) 
 
 
 def import_mission(file: Path, fmt: str | None) -> tuple[str, Mission]:
-    text = _read(file)
-    if fmt is None:
-        try:
-            fmt = formats.format_for(file)
-        except ValueError:
-            fmt = formats.detect(text)
-            if fmt is None:
-                fail(f"{file}: cannot tell the format (not .waypoints/.plan); give --format")
+    from groundstation.pipeline import PipelineError
+    from groundstation.pipeline.opening import read_mission
+
     try:
-        return fmt, formats.loads(text, fmt)
-    except MissionFileError as e:
-        fail(f"{file}: {e}")
+        return read_mission(file, fmt)
+    except PipelineError as e:
+        fail(str(e))
 
 
 @app.command("import")
@@ -254,6 +238,13 @@ def import_cmd(
     takeoff and landing points included)."""
     if out is not None and scenario is None:
         fail("--out needs --scenario (the path is written in a scenario's local frame)")
+    if out is not None:
+        from groundstation.fileio import check_replaceable
+
+        try:
+            check_replaceable(out)  # before reading anything: never replaced
+        except OSError as e:
+            fail(f"{out}: cannot write: {e.strerror}")
     if _is_kml(file, fmt):
         _import_kml(file, scenario, out, json)
         return
@@ -261,10 +252,13 @@ def import_cmd(
     sc = _scenario(scenario) if scenario else None
     path = None
     if sc is not None:
+        from groundstation.pipeline import PipelineError
+        from groundstation.pipeline.opening import mission_path
+
         try:
-            path = mission_to_path(sc, mission)
-        except ValueError as e:
-            fail(f"{file}: {e}")
+            path = mission_path(sc, mission, str(file))
+        except PipelineError as e:
+            fail(str(e))
         _write_path(file, out, scenario or sc.name, path, name, "position items")
     if json:
         emit_json({"file": str(file), "format": name,

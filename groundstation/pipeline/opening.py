@@ -345,3 +345,89 @@ def flat_scenario_for(mission: Any) -> Scenario:
                     bounds=Bounds(x=(float(lo[0]), float(hi[0])), y=(float(lo[1]), float(hi[1])), z=(0.0, top)),
                     start=(float(xyz[0, 0]), float(xyz[0, 1]), 0.0),
                     goal=(float(xyz[-1, 0]), float(xyz[-1, 1]), 0.0), home=home)
+
+
+# ----------------------------------------------------------------------------- import / evaluate
+def read_mission(path: str | Path, fmt: str | None = None) -> tuple[str, Any]:
+    """(format, Mission) of a ``.waypoints`` / ``.plan`` file (format from ``fmt``, the
+    extension, or the content)."""
+    from missions import formats
+    from missions.mission import MissionFileError
+
+    p = Path(path)
+    text = read_text(p)
+    if fmt is None:
+        try:
+            fmt = formats.format_for(p)
+        except ValueError:
+            fmt = formats.detect(text)
+            if fmt is None:
+                raise PipelineError(f"{p}: cannot tell the format (not .waypoints/.plan); give --format") from None
+    try:
+        return fmt, formats.loads(text, fmt)
+    except MissionFileError as e:
+        raise PipelineError(f"{p}: {e}") from None
+
+
+def read_kml_line(path: str | Path) -> np.ndarray:
+    """The (lat, lon, alt AMSL) rows of a KML file's path line."""
+    from missions import kml
+    from missions.mission import MissionFileError
+
+    try:
+        return kml.loads(read_text(path))
+    except MissionFileError as e:
+        raise PipelineError(f"{path}: {e}") from None
+
+
+def mission_path(scenario: Scenario, mission: Any, source: str) -> np.ndarray:
+    """The path (n, 3) a mission flies in ``scenario``'s local frame."""
+    from missions.convert import mission_to_path
+
+    try:
+        return mission_to_path(scenario, mission)
+    except ValueError as e:
+        raise PipelineError(f"{source}: {e}") from None
+
+
+def write_imported_path(path: np.ndarray, out: str | Path, scenario: str, name: str, what: str,
+                        source: str) -> Path:
+    """An imported path as a path file naming ``scenario`` as given (at least 2 points)."""
+    from groundstation.pipeline.build import write_output
+    from missions import pathfile
+
+    if len(path) < 2:
+        raise PipelineError(f"{source}: fewer than 2 {what}; no path to write")
+    return write_output(out, pathfile.dumps(pathfile.PathDoc(waypoints=path, scenario=scenario,
+                                                             planner=f"import:{name}", status="exact")))
+
+
+#: Relative tolerance when comparing a file's stored cost with the recomputed one.
+STORED_RTOL = 1e-6
+
+
+def _same(a: float, b: float) -> bool:
+    if math.isinf(a) or math.isinf(b):
+        return a == b
+    return math.isclose(a, b, rel_tol=STORED_RTOL, abs_tol=1e-9)
+
+
+def evaluate_path_file(scenario: str, path_file: str | Path, *, dense: bool | None = None) -> dict[str, Any]:
+    """Cost terms and metrics of a path file recomputed on ``scenario``, and whether the
+    cost the file stores agrees (``uavplan evaluate``)."""
+    from missions import pathfile
+    from planners.cost import cost_dict
+    from planners.metrics import path_metrics
+
+    sc = load_scenario(scenario)
+    try:
+        doc = pathfile.loads(read_text(path_file))
+    except pathfile.PathFileError as e:
+        raise PipelineError(f"{path_file}: {e}") from None
+    c = cost_dict(sc, doc.waypoints, dense=dense)
+    m = path_metrics(sc, doc.waypoints)
+    stored = {k: v for k, v in doc.cost.items() if k in c}
+    mismatch = sorted(k for k, v in stored.items() if not _same(v, c[k]))
+    return {"scenario": sc.name, "path_file": str(path_file), "file_scenario": doc.scenario,
+            "planner": doc.planner, "status": doc.status, "cost": c, "metrics": m, "stored_cost": stored,
+            "stored_cost_matches": not mismatch, "stored_cost_mismatch": mismatch}
