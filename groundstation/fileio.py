@@ -1,17 +1,47 @@
 """Atomic file writes: a temporary file in the target's directory, then rename.
 
 A failed or interrupted write leaves no partial file and keeps an existing one intact.
+An existing target that is not a regular file (a directory, a character or block device
+such as ``/dev/null``, a FIFO, a socket) is refused, never replaced: renaming over it
+would destroy it (as root, ``--out /dev/null`` would replace the device with a file).
 """
 
 from __future__ import annotations
 
+import errno
 import os
+import stat
 import tempfile
 from pathlib import Path
+
+NOT_REPLACED = "exists and is not a regular file; not replaced"
+
+
+def _kind(mode: int) -> str:
+    for test, name in ((stat.S_ISDIR, "a directory"), (stat.S_ISCHR, "a character device"),
+                       (stat.S_ISBLK, "a block device"), (stat.S_ISFIFO, "a FIFO"),
+                       (stat.S_ISSOCK, "a socket")):
+        if test(mode):
+            return name
+    return "not a regular file"
+
+
+def check_replaceable(path: str | os.PathLike[str]) -> None:
+    """Raise :class:`OSError` (``EEXIST``, strerror :data:`NOT_REPLACED`) if ``path``
+    exists and is not a regular file (a symlink is judged by what it points to)."""
+    try:
+        st = os.stat(path)
+    except FileNotFoundError:
+        return
+    if not stat.S_ISREG(st.st_mode):
+        e = OSError(errno.EEXIST, NOT_REPLACED, os.fspath(path))
+        e.kind = _kind(st.st_mode)  # type: ignore[attr-defined]
+        raise e
 
 
 def atomic_write_bytes(path: str | os.PathLike[str], data: bytes) -> Path:
     target = Path(path)
+    check_replaceable(target)
     parent = target.parent if str(target.parent) else Path(".")
     if not parent.is_dir():
         raise FileNotFoundError(f"{target}: directory {parent} does not exist")
@@ -29,6 +59,7 @@ def atomic_write_bytes(path: str | os.PathLike[str], data: bytes) -> Path:
             f.write(data)
             f.flush()
             os.fsync(f.fileno())
+        check_replaceable(target)  # again: something may have appeared there meanwhile
         os.replace(tmp, target)
     except BaseException:
         try:

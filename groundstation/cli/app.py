@@ -64,6 +64,19 @@ def write_results(json: Path | str | None, doc: Any) -> None:
         raise UserError(f"--json {json}: cannot write: {e.strerror or e}") from None
 
 
+def check_output(path: Path | str | None, what: str) -> None:
+    """Before any work: an output ``path`` (option ``what``) that exists and is not a regular
+    file (device, FIFO, socket, directory) is bad input, never replaced."""
+    from groundstation.fileio import check_replaceable
+
+    if path is None or is_stdout(path):
+        return
+    try:
+        check_replaceable(path)
+    except OSError as e:
+        raise UserError(f"{what} {path}: {e.strerror}") from None
+
+
 def check_bench_outputs(plot: Path | None, json: Path | None) -> None:
     """Before an experiment runs: ``--plot DIR`` is created (not a file), ``--json OUT``
     names a file in an existing directory (or is ``-``, stdout). Bad paths are bad input,
@@ -80,6 +93,7 @@ def check_bench_outputs(plot: Path | None, json: Path | None) -> None:
             raise UserError(f"--json {json}: directory {json.parent} does not exist")
         if json.is_dir():
             raise UserError(f"--json {json}: is a directory")
+        check_output(json, "--json")
 
 
 def write_png(out: Path, data: bytes, what: str) -> None:

@@ -148,14 +148,7 @@ def export_cmd(
         return
     for w in summary["warnings"]:
         typer.echo(f"warning: {w}", err=True)
-    simp = summary.get("simplify")
-    extra = ""
-    if simp:
-        extra = (f"; simplified {simp['waypoints_before']} -> {simp['waypoints_after']} "
-                 f"waypoints, {summary['items_before']} -> {summary['items']} items "
-                 f"(max deviation {simp['max_deviation_m']:.2f} m)")
-    typer.echo(f"wrote {out} ({name}): {summary['items']} mission items, "
-               f"{summary['fence_items']} fence, {summary['rally_items']} rally{extra}")
+    typer.echo(build.export_line(out, name, summary))
 
 
 # -- import -----------------------------------------------------------------------------

@@ -12,6 +12,7 @@ from groundstation.cli.app import (
     JobFailed,
     UserError,
     bench_app,
+    check_output,
     is_stdout,
     write_png,
     write_results,
@@ -28,11 +29,12 @@ def cec2017_cmd(
     functions: Annotated[str, typer.Option(help="e.g. 1,3-10 or all (F2 does not exist)")] = "all",
     dim: Annotated[int, typer.Option(help="10, 30, 50 or 100")] = 30,
     runs: Annotated[int, typer.Option(help="independent runs per method and function")] = 30,
-    iters: Annotated[int, typer.Option(help="equal iterations: iterations per run (the paper: 1000)")] = 1000,
+    iters: Annotated[int | None, typer.Option(
+        help="equal iterations instead: iterations per run (the paper: 1000)")] = None,
     max_nfev: Annotated[int | None, typer.Option(
         "--max-nfev", "--budget",
-        help="equal evaluations: each method gets the iterations whose full schedule fits "
-             "it (--iters is then ignored) and never evaluates more")] = None,
+        help="equal evaluations (the default, 10000 x dim): each method gets the iterations "
+             "whose full schedule fits it and never evaluates more; overrides --iters")] = None,
     pop: Annotated[int, typer.Option(help="population size")] = 30,
     seed: Annotated[int, typer.Option(help="root seed; run r uses default_rng(seed).spawn(runs)[r]")] = 0,
     json: Annotated[str | None, typer.Option("--json", help="write the JSON report to OUT ('-': stdout)")] = None,
@@ -47,7 +49,11 @@ def cec2017_cmd(
     alpha: Annotated[float, typer.Option(help="significance level of the rank-sum test")] = 0.05,
     progress: Annotated[bool, typer.Option(help="progress bar on stderr")] = True,
 ) -> None:
-    """Compare optimizers on official CEC2017: mean/std error, Friedman ranks, W/T/L."""
+    """Compare optimizers on official CEC2017: mean/std error, Friedman ranks, W/T/L.
+
+    At equal evaluations (10,000 x dim per run, the CEC convention) unless --iters asks for
+    the paper's equal-iteration setting; the table's header and the JSON's budget_rule say which.
+    """
     from groundstation.experiments.cec2017 import (
         cec_pngs,
         cec_settings,
@@ -64,6 +70,7 @@ def cec2017_cmd(
             raise UserError(f"{p}: directory {p.parent} does not exist")
         if p is not None and p.is_dir():
             raise UserError(f"{p}: is a directory")
+        check_output(p, "--runs-file" if p == runs_file else "--json")
     if plot is not None and plot.exists() and not plot.is_dir():
         raise UserError(f"--plot {plot}: exists and is not a directory")
     with experiment_errors():

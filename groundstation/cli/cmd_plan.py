@@ -18,6 +18,7 @@ from groundstation.cli.app import (
     JobFailed,
     UserError,
     app,
+    check_output,
     emit_json,
     make_rng,
     seed_or_drawn,
@@ -74,6 +75,7 @@ def plan_cmd(
     from groundstation.pipeline import build, opening
 
     check_path(rerun)
+    check_output(plot, "--plot")
     try:
         pl.check_planner(planner)
         if out is not None:

@@ -17,6 +17,7 @@ from groundstation.cli.app import (
     JobFailed,
     UserError,
     app,
+    check_output,
     emit_json,
     seed_or_drawn,
     write_png,
@@ -51,6 +52,7 @@ def verify_cmd(
 ) -> None:
     """Fly the path with the controllers in simulation; exit 1 if it is not executable."""
     check_path(rerun)
+    check_output(plot, "--plot")
     from groundstation.pipeline import PipelineError, opening, run_verify
     from groundstation.plot3d import report_png
     from sitl.verify import format_report

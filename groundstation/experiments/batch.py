@@ -144,6 +144,9 @@ class _Sink:
             return
         if not path.parent.is_dir():
             raise FileNotFoundError(f"{path}: directory {path.parent} does not exist")
+        from groundstation.fileio import check_replaceable
+
+        check_replaceable(path)  # a FIFO would block the open, a device swallow the journal
         fresh = not append or not path.exists() or path.stat().st_size == 0
         if append and not fresh:
             text = path.read_bytes()

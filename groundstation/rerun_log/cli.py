@@ -39,13 +39,19 @@ def check_path(path: Path | None) -> None:
 
     if path is None:
         return
+    from groundstation.fileio import check_replaceable
+
+    if path.is_dir():
+        raise UserError(f"--rerun {path}: is a directory")
+    try:
+        check_replaceable(path)  # a device, FIFO or socket there is never replaced
+    except OSError as e:
+        raise UserError(f"--rerun {path}: {e.strerror}") from None
     if path.suffix.lower() != ".rrd":
         raise UserError(f"--rerun {path}: expected a .rrd file name")
     parent = path.parent if str(path.parent) else Path(".")
     if not parent.is_dir():
         raise UserError(f"--rerun {path}: directory {parent} does not exist")
-    if path.is_dir():
-        raise UserError(f"--rerun {path}: is a directory")
 
 
 def _umask() -> int:
@@ -117,6 +123,9 @@ def recording(path: Path | None, spawn: bool = False, *, name: str = "") -> Iter
         if tmp is not None and path is not None:
             try:
                 if keep:
+                    from groundstation.fileio import check_replaceable
+
+                    check_replaceable(path)  # something may have appeared there meanwhile
                     os.chmod(tmp, 0o666 & ~_umask())  # mkstemp made it 0600
                     os.replace(tmp, path)
                 else:

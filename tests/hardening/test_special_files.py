@@ -1,0 +1,216 @@
+"""Outputs never clobber special files (issue 25).
+
+Every writer command, pointed at an existing FIFO, socket, directory or character device
+(a private ``mknod`` copy of ``/dev/null`` when we are root, and ``/dev/null`` itself once
+the private copy was refused), exits 2 with one line ``error: ... exists and is not a
+regular file; not replaced`` (a directory: ``is a directory``), and the target is still
+what it was. Each command runs in a subprocess with a deadline: a writer that opened a
+FIFO would block forever.
+
+The default run tries every writer with a FIFO and a few kinds more; ``slow`` runs the
+whole matrix.
+"""
+
+from __future__ import annotations
+
+import errno
+import os
+import socket
+import stat
+import subprocess
+import sys
+from collections.abc import Callable
+from pathlib import Path
+
+import pytest
+
+from groundstation.fileio import NOT_REPLACED, atomic_write_text, check_replaceable
+from missions import pathfile
+
+ROOT = Path(__file__).resolve().parents[2]
+DEADLINE_S = 120.0
+KINDS = ("fifo", "socket", "directory", "chardev", "devnull")
+
+
+def make_special(kind: str, where: Path) -> Path:
+    """An existing non-regular file of ``kind`` at ``where`` (``devnull``: /dev/null)."""
+    if kind == "fifo":
+        os.mkfifo(where)
+    elif kind == "socket":
+        s = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
+        s.bind(str(where))
+        s.close()  # the socket file stays
+    elif kind == "directory":
+        where.mkdir()
+    elif kind == "chardev":
+        if os.geteuid() != 0:
+            pytest.skip("mknod of a character device needs root")
+        os.mknod(where, stat.S_IFCHR | 0o666, os.makedev(1, 3))
+    elif kind == "devnull":
+        return Path("/dev/null")
+    return where
+
+
+def kind_of(p: Path) -> int:
+    return stat.S_IFMT(os.stat(p).st_mode)
+
+
+def uavplan(*args: str, cwd: Path) -> subprocess.CompletedProcess[str]:
+    try:
+        return subprocess.run([sys.executable, "-c", "from groundstation.console import main; main()", *args],
+                              capture_output=True, text=True, timeout=DEADLINE_S, cwd=cwd,
+                              stdin=subprocess.DEVNULL)
+    except subprocess.TimeoutExpired as e:
+        pytest.fail(f"uavplan {' '.join(args)} did not finish within {DEADLINE_S:g} s "
+                    f"(blocked on a FIFO?); stderr: {e.stderr!r}")
+
+
+def _path_file(tmp: Path) -> Path:
+    src = tmp / "p.json"
+    src.write_text(pathfile.dumps({"scenario": "env1", "waypoints": [[8, 12, 10], [100, 150, 30], [185, 125, 15]]}))
+    return src
+
+
+def _wpl(tmp: Path) -> Path:
+    f = tmp / "m.waypoints"
+    f.write_text("QGC WPL 110\n0\t1\t0\t16\t0\t0\t0\t0\t47.397742\t8.545594\t488\t1\n"
+                 "1\t0\t3\t16\t0\t0\t0\t0\t47.3978\t8.5457\t20\t1\n"
+                 "2\t0\t3\t16\t0\t0\t0\t0\t47.3979\t8.5458\t20\t1\n")
+    return f
+
+
+# (name, argv builder(tmp, target), suffix the target needs)
+WRITERS: list[tuple[str, Callable[[Path, Path], list[str]], str]] = [
+    ("plan --out", lambda t, x: ["plan", "env1", "--planner", "fpapf", "--seed", "0", "--out", str(x)], ".json"),
+    ("plan --plot", lambda t, x: ["plan", "env1", "--planner", "fpapf", "--seed", "0", "--plot", str(x)], ".png"),
+    ("plan --rerun", lambda t, x: ["plan", "env1", "--planner", "fpapf", "--seed", "0", "--rerun", str(x)], ".rrd"),
+    ("export --out", lambda t, x: ["export", str(_path_file(t)), "--format", "plan", "--out", str(x)], ".plan"),
+    ("import --out", lambda t, x: ["import", str(_wpl(t)), "--scenario", "env1", "--out", str(x)], ".json"),
+    ("download --out", lambda t, x: ["download", "--connect", "udpout:127.0.0.1:9", "--timeout", "1",
+                                     "--out", str(x)], ".waypoints"),
+    ("verify --plot", lambda t, x: ["verify", str(_path_file(t)), "--controller", "pid", "--seed", "0",
+                                    "--plot", str(x)], ".png"),
+    ("verify --rerun", lambda t, x: ["verify", str(_path_file(t)), "--controller", "pid", "--seed", "0",
+                                     "--rerun", str(x)], ".rrd"),
+    ("bench reliability --json", lambda t, x: ["bench", "reliability", "--trials", "1", "--settings", "loss-0",
+                                               "--executor", "serial", "--no-progress", "--json", str(x)], ".json"),
+    ("bench tracking --json", lambda t, x: ["bench", "tracking", "--runs", "1", "--json", str(x)], ".json"),
+    ("bench terrain --json", lambda t, x: ["bench", "terrain", "--scenarios", "map1", "--planners", "pso",
+                                           "--runs", "1", "--iters", "2", "--executor", "serial",
+                                           "--json", str(x)], ".json"),
+    ("bench obstacles --json", lambda t, x: ["bench", "obstacles", "--scenarios", "env1", "--planners", "tapf",
+                                             "--runs", "1", "--executor", "serial", "--no-progress",
+                                             "--json", str(x)], ".json"),
+    ("bench cec2017 --json", lambda t, x: ["bench", "cec2017", "--methods", "pso", "--functions", "1", "--dim", "10",
+                                           "--runs", "1", "--iters", "2", "--executor", "serial",
+                                           "--no-progress", "--json", str(x)], ".json"),
+    ("bench cec2017 --runs-file", lambda t, x: ["bench", "cec2017", "--methods", "pso", "--functions", "1",
+                                                "--dim", "10", "--runs", "1", "--iters", "2",
+                                                "--executor", "serial", "--no-progress",
+                                                "--runs-file", str(x)], ".jsonl"),
+]
+WRITER_IDS = [w[0] for w in WRITERS]
+
+
+def check_refused(name: str, build: Callable[[Path, Path], list[str]], suffix: str, kind: str, tmp: Path) -> None:
+    if kind == "devnull":
+        # /dev/null itself only once a private character device was refused by the same command
+        check_refused(name, build, suffix, "chardev", tmp / "guard")
+    tmp.mkdir(parents=True, exist_ok=True)
+    target = make_special(kind, tmp / f"target{suffix}")
+    before = kind_of(target)
+    r = uavplan(*build(tmp, target), cwd=tmp)
+    lines = r.stderr.strip().splitlines()
+    assert r.returncode == 2, f"{name} over a {kind}: exit {r.returncode}; stderr {r.stderr!r}"
+    assert "Traceback" not in r.stderr
+    assert lines and lines[-1].startswith("error: "), r.stderr
+    assert NOT_REPLACED in lines[-1] or "is a directory" in lines[-1], lines[-1]
+    assert kind_of(target) == before, f"{name} replaced the {kind} {target}"
+    if kind in ("chardev", "devnull"):
+        assert stat.S_ISCHR(os.stat(target).st_mode)
+    leftovers = [p.name for p in target.parent.iterdir() if p.name.endswith(".tmp")]
+    assert not leftovers, leftovers
+
+
+# ----------------------------------------------------------------------------- library
+@pytest.mark.parametrize("kind", ["fifo", "socket", "directory", "chardev"])
+def test_atomic_write_refuses_an_existing_non_regular_file(tmp_path, kind):
+    target = make_special(kind, tmp_path / "x")
+    before = kind_of(target)
+    with pytest.raises(OSError) as ei:
+        atomic_write_text(target, "data\n")
+    assert ei.value.errno == errno.EEXIST
+    assert ei.value.strerror == NOT_REPLACED
+    assert kind_of(target) == before
+    assert [p.name for p in tmp_path.iterdir()] == ["x"]
+
+
+def test_atomic_write_refuses_dev_null_and_leaves_it_a_device():
+    with pytest.raises(OSError, match="not a regular file; not replaced"):
+        check_replaceable("/dev/null")
+    with pytest.raises(OSError, match="not a regular file; not replaced"):
+        atomic_write_text("/dev/null", "data\n")
+    assert stat.S_ISCHR(os.stat("/dev/null").st_mode)
+
+
+def test_atomic_write_still_replaces_a_regular_file_and_a_symlink_to_one(tmp_path):
+    f = tmp_path / "f"
+    f.write_text("old")
+    link = tmp_path / "l"
+    link.symlink_to(f)
+    atomic_write_text(f, "new")
+    assert f.read_text() == "new"
+    check_replaceable(link)  # a symlink is judged by what it points to: a regular file
+
+
+def test_atomic_write_refuses_a_symlink_to_a_device(tmp_path):
+    link = tmp_path / "l"
+    link.symlink_to("/dev/null")
+    with pytest.raises(OSError, match="not replaced"):
+        atomic_write_text(link, "x")
+    assert link.is_symlink()
+
+
+def test_atomic_write_rechecks_before_the_rename(tmp_path, monkeypatch):
+    """A FIFO that appears at the target while the data is written is not replaced either."""
+    import groundstation.fileio as fileio
+
+    target = tmp_path / "x.json"
+    real_fsync = fileio.os.fsync
+
+    def fsync_then_fifo(fd: int) -> None:
+        real_fsync(fd)
+        if not target.exists():
+            os.mkfifo(target)
+
+    monkeypatch.setattr(fileio.os, "fsync", fsync_then_fifo)
+    with pytest.raises(OSError, match="not replaced"):
+        atomic_write_text(target, "x")
+    assert stat.S_ISFIFO(os.stat(target).st_mode)
+    assert [p.name for p in tmp_path.iterdir()] == ["x.json"]
+
+
+# ----------------------------------------------------------------------------- commands
+# default run: a sample spread over writers and kinds; slow: the whole matrix
+_FAST = {("plan --out", "devnull"), ("plan --rerun", "fifo"), ("export --out", "socket"),
+         ("import --out", "fifo"), ("download --out", "directory"), ("bench tracking --json", "chardev"),
+         ("bench reliability --json", "fifo"), ("bench cec2017 --runs-file", "fifo")}
+
+
+MATRIX = [pytest.param(name, build, suffix, kind, id=f"{name}-{kind}",
+                       marks=() if (name, kind) in _FAST else pytest.mark.slow)
+          for name, build, suffix in WRITERS for kind in KINDS]
+
+
+@pytest.mark.parametrize(("name", "build", "suffix", "kind"), MATRIX)
+def test_writer_refuses_a_special_file(tmp_path, name, build, suffix, kind):
+    check_refused(name, build, suffix, kind, tmp_path)
+
+
+def test_bench_plot_over_a_fifo_is_refused_before_work(tmp_path):
+    target = make_special("fifo", tmp_path / "curves")
+    r = uavplan("bench", "cec2017", "--methods", "pso", "--functions", "1", "--dim", "10", "--runs", "1",
+                "--iters", "2", "--executor", "serial", "--no-progress", "--plot", str(target), cwd=tmp_path)
+    assert r.returncode == 2, r.stderr
+    assert "exists and is not a directory" in r.stderr
+    assert stat.S_ISFIFO(os.stat(target).st_mode)
