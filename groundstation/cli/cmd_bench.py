@@ -80,10 +80,13 @@ def progress_bar(enabled: bool) -> RichProgress | None:
     return RichProgress() if enabled else None
 
 
-def budget_of(iters: int, max_nfev: int | None):  # -> planners.benchmarks.budget.Budget
-    """``--iters`` / ``--max-nfev`` (or ``--budget``) as the one budget rule."""
-    from planners.benchmarks.budget import Budget
+def budget_of(iters: int | None, max_nfev: int | None):  # -> planners.benchmarks.budget.Budget
+    """``--iters`` / ``--max-nfev`` (or ``--budget``) as the one budget rule; neither: equal
+    evaluations at :data:`~planners.benchmarks.budget.TERRAIN_MAX_NFEV` (15,050)."""
+    from planners.benchmarks.budget import TERRAIN_MAX_NFEV, Budget
 
+    if iters is None and max_nfev is None:
+        max_nfev = TERRAIN_MAX_NFEV
     try:
         return Budget(iters=iters, max_nfev=max_nfev)
     except ValueError as e:
@@ -97,9 +100,11 @@ def bench_terrain_cmd(
     planners: Annotated[str, typer.Option("--planners", help="comma-separated planners")] = ",".join(PAPER_PLANNERS),
     runs: Annotated[int, typer.Option("--runs", min=1, help="independent runs per planner per map")] = 30,
     pop: Annotated[int, typer.Option("--pop", min=2)] = 50,
-    iters: Annotated[int, typer.Option("--iters", min=1, help="equal iterations: iterations per run")] = 300,
+    iters: Annotated[int | None, typer.Option("--iters", min=1, help="equal iterations instead: iterations "
+                                              "per run (the paper: 300)")] = None,
     waypoints: Annotated[int | None, typer.Option("--waypoints", min=1)] = None,
-    budget: Annotated[int | None, typer.Option("--budget", "--max-nfev", min=1, help="equal evaluations: evaluations per run "
+    budget: Annotated[int | None, typer.Option("--budget", "--max-nfev", min=1, help="equal evaluations (the default: "
+                                               "15050, PSO's in 300 iterations at pop 50): evaluations per run "
                                                "(iterations set per method to spend it; overrides --iters)")] = None,
     encoding: Annotated[str | None, typer.Option("--encoding")] = None,
     seed: Annotated[int, typer.Option("--seed")] = 0,
@@ -111,7 +116,11 @@ def bench_terrain_cmd(
     rerun: RerunOpt = None,
     rerun_spawn: RerunSpawnOpt = False,
 ) -> None:
-    """The paper's Map 1/2 table: worst/best/mean/std of final fitness per planner per map."""
+    """The paper's Map 1/2 table: worst/best/mean/std of final fitness per planner per map.
+
+    At equal evaluations (15050 per run) unless --iters asks for the paper's equal-iteration
+    setting; the table's header and the JSON's settings.budget_rule say which.
+    """
     from groundstation.cli.cmd_plan import build_params
     from groundstation.experiments.common import names
     from groundstation.experiments.terrain import TerrainSettings, run_terrain, terrain_pngs

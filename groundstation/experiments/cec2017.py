@@ -3,8 +3,9 @@
 Every (method, function, run) is one batch task; run r of every method and function is
 seeded with ``np.random.default_rng(seed).spawn(runs)[r]``, so a subset of methods or
 functions, or another executor, reproduces the same numbers. Each method's ``max_iter``
-comes from the settings' :class:`~planners.benchmarks.budget.Budget` (``--iters`` or
-``--max-nfev``).
+comes from the settings' :class:`~planners.benchmarks.budget.Budget`: by default equal
+evaluations, ``10,000 * D`` per run (the CEC convention); ``--max-nfev`` another budget;
+``--iters`` alone the paper's equal-iteration setting (1000).
 """
 
 from __future__ import annotations
@@ -19,7 +20,7 @@ import numpy as np
 from groundstation.experiments.batch import Progress, TaskResult, run_tasks, spawn_seeds
 from groundstation.experiments.errors import ExperimentInputError
 from planners.benchmarks import cec2017
-from planners.benchmarks.budget import Budget
+from planners.benchmarks.budget import CEC_EVALS_PER_DIM, Budget
 from planners.benchmarks.experiment import CecTask, parse_method, run_cec
 from planners.benchmarks.stats import friedman_ranks, friedman_test, wtl
 
@@ -28,20 +29,27 @@ PAPER_METHODS = "ahapso,pso,gwo,dbo,ssa"
 
 @dataclass(frozen=True, kw_only=True)
 class CecSettings:
-    """One experiment: the defaults are the paper's setting (D = 30, 30 runs, 1000 iterations)."""
+    """One experiment: the paper's D = 30, 30 runs, pop 30 and methods, at equal
+    evaluations. Neither ``iters`` nor ``max_nfev``: ``max_nfev = 10,000 * dim`` (the CEC
+    convention); ``iters`` alone: equal iterations (the paper: 1000); ``max_nfev`` wins
+    over ``iters``."""
 
     methods: tuple[str, ...] = tuple(PAPER_METHODS.split(","))
     functions: tuple[int, ...] = cec2017.FUNCTIONS
     dim: int = 30
     runs: int = 30
-    iters: int = 1000
+    iters: int | None = None
     max_nfev: int | None = None
     pop: int = 30
     seed: int = 0
 
+    def __post_init__(self) -> None:
+        if self.iters is None and self.max_nfev is None:
+            object.__setattr__(self, "max_nfev", CEC_EVALS_PER_DIM * self.dim)
+
     @property
     def budget(self) -> Budget:
-        """Equal iterations (``iters``) or, with ``max_nfev``, equal evaluations."""
+        """Equal evaluations (``max_nfev``) or, with ``iters`` only, equal iterations."""
         return Budget(iters=self.iters, max_nfev=self.max_nfev)
 
     def meta(self) -> dict[str, Any]:
@@ -71,9 +79,10 @@ def parse_functions(text: str) -> tuple[int, ...]:
     return tuple(out)
 
 
-def cec_settings(methods: str, functions: str, dim: int, runs: int, iters: int, max_nfev: int | None,
+def cec_settings(methods: str, functions: str, dim: int, runs: int, iters: int | None, max_nfev: int | None,
                  pop: int, seed: int) -> CecSettings:
-    """Settings from the command line's text, each checked (:class:`ExperimentInputError`)."""
+    """Settings from the command line's text, each checked (:class:`ExperimentInputError`).
+    ``iters`` and ``max_nfev`` both None: the default equal-evaluation budget, 10,000 * dim."""
     ms = tuple(m.strip() for m in methods.split(",") if m.strip())
     if not ms:
         raise ExperimentInputError("--methods is empty")
@@ -86,9 +95,9 @@ def cec_settings(methods: str, functions: str, dim: int, runs: int, iters: int, 
             raise ExperimentInputError(str(e).replace("unknown method", "--methods: unknown method")) from None
     if dim not in cec2017.DIMS:
         raise ExperimentInputError(f"--dim must be one of {', '.join(map(str, cec2017.DIMS))}")
-    if runs < 1 or iters < 1 or pop < 4:
+    if runs < 1 or (iters is not None and iters < 1) or pop < 4:
         raise ExperimentInputError("need --runs >= 1, --iters >= 1, --pop >= 4")
-    if max_nfev is not None and max_nfev < pop:
+    if (max_nfev if max_nfev is not None else CEC_EVALS_PER_DIM * dim) < pop:
         raise ExperimentInputError("--max-nfev must be at least --pop")
     return CecSettings(methods=ms, functions=parse_functions(functions), dim=dim, runs=runs,
                        iters=iters, max_nfev=max_nfev, pop=pop, seed=seed)
@@ -183,7 +192,8 @@ def format_table(report: dict[str, Any]) -> str:
     methods = meta["methods"]
     width = max(22, *(len(m) + 2 for m in methods))
     spend = (f"equal iterations: iters={meta['iters']}" if meta["max_nfev"] is None
-             else f"equal evaluations: max_nfev={meta['max_nfev']}")
+             else f"equal evaluations: max_nfev={meta['max_nfev']}"
+             + (" (10,000 x D)" if meta["max_nfev"] == CEC_EVALS_PER_DIM * meta["dim"] else ""))
     lines = [f"CEC2017 D={meta['dim']}  runs={meta['runs']}  pop={meta['pop']}  {spend}"
              f"  seed={meta['seed']}   (mean (std) of f - f*)",
              f"{'':<5}" + "".join(f"{m:>{width}}" for m in methods)]

@@ -1,5 +1,9 @@
 """``bench terrain``: the paper's Map 1/2 table (worst/best/mean/std of final fitness per
-planner per map), convergence curves and best paths, over seeded independent runs."""
+planner per map), convergence curves and best paths, over seeded independent runs.
+
+By default every planner gets the same evaluations, 15,050 per run
+(:data:`~planners.benchmarks.budget.TERRAIN_MAX_NFEV`: PSO's spend in the paper's 300
+iterations at pop 50); ``Budget(iters=300)`` is the paper's equal-iteration setting."""
 
 from __future__ import annotations
 
@@ -14,7 +18,7 @@ import numpy as np
 from groundstation.experiments.batch import Progress
 from groundstation.experiments.common import load, resolve_executor
 from groundstation.experiments.errors import ExperimentInputError
-from planners.benchmarks.budget import Budget
+from planners.benchmarks.budget import TERRAIN_MAX_NFEV, Budget
 from planners.scenario import Scenario
 
 #: The paper's Map 1/2 comparison (PSO, GWO, DBO, CLSPSO, SAPSO, AHAPSO).
@@ -32,7 +36,7 @@ class TerrainSettings:
     planners: tuple[str, ...] = PAPER_PLANNERS
     runs: int = 30
     pop: int = 50
-    budget: Budget = field(default_factory=lambda: Budget(iters=300))  # the paper's T
+    budget: Budget = field(default_factory=lambda: Budget(max_nfev=TERRAIN_MAX_NFEV))  # PSO's at the paper's T
     waypoints: int | None = None
     encoding: str | None = None
     seed: int = 0

@@ -12,6 +12,19 @@ defaults, which is the third setting, ``planner-defaults``.
 
 :class:`Budget` is the one place where the setting becomes a method's ``max_iter``; every
 experiment reports :meth:`Budget.to_dict` with its results.
+
+Experiments that compare optimizers (``bench cec2017``, ``bench terrain``) run at **equal
+evaluations by default**; ``--iters`` asks for the paper's equal-iteration setting. The
+default budgets:
+
+* CEC2017: ``10,000 * D`` evaluations per run (:data:`CEC_EVALS_PER_DIM`), the
+  competition's own rule (Awad et al., "Problem definitions and evaluation criteria for
+  the CEC 2017 special session", 2016, section on the termination criterion);
+* terrain: ``15,050`` (:data:`TERRAIN_MAX_NFEV`), what PSO spends in the paper's
+  terrain setting, 300 iterations at population 50: ``50 + 300 * 50`` (initial swarm
+  included, one swarm per iteration). AHAPSO, which spends two to three swarms per
+  iteration, gets 133 iterations of that budget (its chaotic phase, the last quarter,
+  included).
 """
 
 from __future__ import annotations
@@ -20,6 +33,11 @@ from dataclasses import dataclass
 from typing import Any, Literal
 
 from planners.optimize import evals_per_iteration, method_names
+
+#: CEC convention: each run gets 10,000 x D evaluations (CEC 2017 technical report).
+CEC_EVALS_PER_DIM = 10_000
+#: The paper's terrain setting for PSO, 300 iterations at pop 50, in evaluations: 50 + 300 x 50.
+TERRAIN_MAX_NFEV = 15_050
 
 Setting = Literal["equal-iterations", "equal-evaluations", "planner-defaults"]
 
@@ -88,4 +106,4 @@ class Budget:
                 "max_nfev": self.max_nfev}
 
 
-__all__ = ["Budget", "Setting", "iters_for_budget"]
+__all__ = ["CEC_EVALS_PER_DIM", "TERRAIN_MAX_NFEV", "Budget", "Setting", "iters_for_budget"]

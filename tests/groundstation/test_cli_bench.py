@@ -165,3 +165,23 @@ def test_paper_ordering_elqr_lqr_pid_over_seeds():
             assert r["elqr"] < r["lqr"] < 0.2 * r["pid"], (name, r)
             assert c["elqr"]["metrics"]["max_error_m"] < c["lqr"]["metrics"]["max_error_m"], name
             assert c["elqr"]["executable_runs"] == 20, name
+
+
+def test_bench_terrain_equal_evaluations_by_default(tmp_path):
+    """No budget option: every planner gets 15,050 evaluations (PSO's in 300 iterations at
+    pop 50), and the header and JSON say so; --iters asks for equal iterations."""
+    out = tmp_path / "d.json"
+    code, text = invoke(["bench", "terrain", "--scenarios", "map1", "--planners", "pso,ahapso", "--runs", "1",
+                         "--executor", "serial", "--json", str(out)])
+    assert code == 0, text
+    d = json.loads(out.read_text())
+    assert d["settings"]["budget_rule"] == {"setting": "equal-evaluations", "iters": None, "max_nfev": 15050}
+    assert "equal evaluations: 15050 per run" in text
+    for p in ("pso", "ahapso"):
+        assert 15050 - 3 * 50 < d["runs"][f"map1/{p}"][0]["nfev"] <= 15050
+    code, text = invoke(["bench", "terrain", "--scenarios", "map1", "--planners", "pso", "--runs", "1",
+                         "--pop", "6", "--iters", "5", "--executor", "serial", "--json", str(out)])
+    assert code == 0, text
+    assert json.loads(out.read_text())["settings"]["budget_rule"] == {"setting": "equal-iterations", "iters": 5,
+                                                                      "max_nfev": None}
+    assert "equal iterations: 5 per run" in text

@@ -105,7 +105,7 @@ def test_reduced_paper_comparison_d10():
     from groundstation.experiments.batch import default_executor
     from groundstation.experiments.cec2017 import format_table
 
-    s = CecSettings(functions=(1, 4, 5, 10, 16, 22, 26), dim=10, runs=10)
+    s = CecSettings(functions=(1, 4, 5, 10, 16, 22, 26), dim=10, runs=10, iters=1000)
     rep = run_experiment(s, executor=default_executor(), workers=2)
     print("\n" + format_table(rep))
     meta = rep["_meta"]
@@ -113,3 +113,28 @@ def test_reduced_paper_comparison_d10():
     assert sum(meta["friedman_mean_rank"].values()) == pytest.approx(15.0)
     for m in s.methods:  # every method improves far beyond random sampling on the easy F1
         assert meta["summary"]["F1"][m]["mean"] < 1e9
+
+
+def test_equal_evaluations_by_default_iters_asks_for_equal_iterations():
+    from groundstation.experiments.cec2017 import cec_settings
+
+    assert CecSettings(dim=10).budget.to_dict() == {"setting": "equal-evaluations", "iters": None,
+                                                     "max_nfev": 100_000}
+    assert cec_settings("pso", "1", 30, 1, None, None, 30, 0).max_nfev == 300_000
+    assert cec_settings("pso", "1", 30, 1, 1000, None, 30, 0).budget.setting == "equal-iterations"
+    assert cec_settings("pso", "1", 30, 1, 1000, 5000, 30, 0).budget.to_dict()["max_nfev"] == 5000
+    # the CLI: no budget option is 10,000 x D evaluations, and the report says so
+    base = ["bench", "cec2017", "--methods", "pso,ahapso", "--functions", "1", "--dim", "10", "--runs", "1",
+            "--pop", "10", "--executor", "serial", "--no-progress", "--json", "-"]
+    r = runner.invoke(app, base)
+    assert r.exit_code == 0, r.output
+    meta = json.loads(r.stdout)["_meta"]
+    assert meta["budget_rule"] == {"setting": "equal-evaluations", "iters": None, "max_nfev": 100_000}
+    assert "equal evaluations: max_nfev=100000 (10,000 x D)" in r.stderr
+    nfev = json.loads(r.stdout)
+    assert 100_000 - 3 * 10 < nfev["ahapso"]["F1"]["nfev"][0] <= 100_000
+    r = runner.invoke(app, [*base, "--iters", "7"])
+    assert r.exit_code == 0, r.output
+    assert json.loads(r.stdout)["_meta"]["budget_rule"] == {"setting": "equal-iterations", "iters": 7,
+                                                            "max_nfev": None}
+    assert "equal iterations: iters=7" in r.stderr

@@ -49,3 +49,13 @@ def test_refusals():
         Budget(iters=0)
     with pytest.raises(ValueError, match="evaluation budget"):
         Budget(max_nfev=0)
+
+
+def test_default_budgets_are_the_documented_conventions():
+    from planners.benchmarks.budget import CEC_EVALS_PER_DIM, TERRAIN_MAX_NFEV
+
+    assert CEC_EVALS_PER_DIM == 10_000  # CEC 2017: 10,000 x D per run
+    assert TERRAIN_MAX_NFEV == spent("pso", 50, 300)  # PSO in the paper's 300 iterations at pop 50
+    assert iters_for_budget("pso", 50, TERRAIN_MAX_NFEV) == 300
+    T = iters_for_budget("ahapso", 50, TERRAIN_MAX_NFEV)
+    assert spent("ahapso", 50, T) <= TERRAIN_MAX_NFEV < spent("ahapso", 50, T + 1)
