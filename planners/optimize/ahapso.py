@@ -35,6 +35,11 @@ class AHAPSOParams:
 
     w1
         Initial inertia of ``w(t) = w1 exp(-t/T)``: 0.9 (paper's table).
+    inertia
+        ``"exp"``: ``w(t) = w1 exp(-t/T)`` (the paper, 0.9 -> 0.33); ``"linear"``:
+        ``w(t) = w1 - (w1 - w2) t/T`` (Shi and Eberhart 1998, 0.9 -> 0.4).
+    w2
+        Final inertia of the ``"linear"`` schedule: 0.4 (Shi and Eberhart 1998).
     c1, c2
         1.5 each (paper's table).
     p_m
@@ -66,6 +71,8 @@ class AHAPSOParams:
     """
 
     w1: float = 0.9
+    inertia: Literal["exp", "linear"] = "exp"
+    w2: float = 0.4
     c1: float = 1.5
     c2: float = 1.5
     p_m: float = 0.1
@@ -88,6 +95,8 @@ class AHAPSOParams:
             raise ValueError("mu must be in (0, 4] (logistic map)")
         if self.bee_dims not in ("all", "one") or self.bee_target not in ("position", "pbest"):
             raise ValueError("bee_dims must be 'all'|'one', bee_target 'position'|'pbest'")
+        if self.inertia not in ("exp", "linear") or not np.isfinite(self.w2):
+            raise ValueError("inertia must be 'exp' or 'linear', w2 finite")
         if self.chaos not in ("paper", "symmetric", "off"):
             raise ValueError("chaos must be 'paper', 'symmetric' or 'off'")
         if not 0 <= self.chaos_start <= 1 or self.chaos_radius <= 0:
@@ -115,13 +124,20 @@ def init(obj: Objective, lb: Arr, ub: Arr, n: int, rng: np.random.Generator,
 
 def step(s: AHAPSOState, obj: Objective, t: int, T: int, rng: np.random.Generator,
          p: AHAPSOParams, lb: Arr, ub: Arr) -> AHAPSOState:
-    w = p.w1 * np.exp(-t / T)                              # w(t) = w1 exp(-t/T)
+    w = inertia(p, t, T)
     v = mutate_velocity(velocity(s, w, p.c1, p.c2, rng), s.vmax, p.p_m, rng)
     s = move(s, v, obj, lb, ub, p.boundary)
     s = bee_step(s, obj, lb, ub, rng, p)
     if p.chaos != "off" and t > p.chaos_start * T:
         s = chaos_step(s, obj, lb, ub, rng, p)
     return s
+
+
+def inertia(p: AHAPSOParams, t: int, T: int) -> float:
+    """w(t) = w1 exp(-t/T) (paper) or w1 - (w1 - w2) t/T (linear)."""
+    if p.inertia == "linear":
+        return p.w1 - (p.w1 - p.w2) * t / T
+    return float(p.w1 * np.exp(-t / T))
 
 
 def mutate_velocity(v: Arr, vmax: Arr, p_m: float, rng: np.random.Generator) -> Arr:

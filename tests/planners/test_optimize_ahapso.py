@@ -93,3 +93,19 @@ def test_paper_chaotic_phase_as_written_never_improves():
     assert paper["chaos_candidates"] == 3 * 4 * 250 * 30
     assert paper["chaos_improved_pbest"] <= 1
     assert small["chaos_improved_pbest"] > 10
+
+
+def test_inertia_schedules_exp_as_the_paper_linear_as_shi_eberhart():
+    from planners.optimize.ahapso import inertia
+
+    paper, lin = AHAPSOParams(), AHAPSOParams(inertia="linear")
+    assert inertia(paper, 0, 100) == pytest.approx(0.9) and inertia(paper, 100, 100) == pytest.approx(0.9 / np.e)
+    assert inertia(lin, 0, 100) == pytest.approx(0.9) and inertia(lin, 100, 100) == pytest.approx(0.4)
+    assert inertia(lin, 50, 100) == pytest.approx(0.65)
+    with pytest.raises(ValueError, match="inertia"):
+        AHAPSOParams(inertia="cosine")  # type: ignore[arg-type]
+    # the schedule changes the run (same seed), the default repeats the paper's form exactly
+    f = lambda X: np.sum(X**2, axis=1)  # noqa: E731
+    a, b, c = (minimize(f, [(-5, 5)] * 4, method="ahapso", pop_size=10, max_iter=20, rng=np.random.default_rng(3),
+                        params=p) for p in (paper, lin, AHAPSOParams(inertia="exp")))
+    assert a.fun == c.fun and a.fun != b.fun
