@@ -201,15 +201,19 @@ class Exported:
     replaced: bool
 
     def line(self) -> str:
-        s = self.built.summary
-        simp = s.get("simplify")
-        extra = ""
-        if simp:
-            extra = (f"; simplified {simp['waypoints_before']} -> {simp['waypoints_after']} "
-                     f"waypoints, {s['items_before']} -> {s['items']} items "
-                     f"(max deviation {simp['max_deviation_m']:.2f} m)")
-        return (f"{'replaced' if self.replaced else 'wrote'} {self.path} ({self.fmt}): {s['items']} mission "
-                f"items, {s['fence_items']} fence, {s['rally_items']} rally{extra}")
+        return export_line(self.path, self.fmt, self.built.summary, replaced=self.replaced)
+
+
+def export_line(out: str | Path, fmt: str, summary: dict[str, Any], *, replaced: bool = False) -> str:
+    """The one line an export reports (the CLI and the app): items, fence, rally, simplification."""
+    simp = summary.get("simplify")
+    extra = ""
+    if simp:
+        extra = (f"; simplified {simp['waypoints_before']} -> {simp['waypoints_after']} "
+                 f"waypoints, {summary['items_before']} -> {summary['items']} items "
+                 f"(max deviation {simp['max_deviation_m']:.2f} m)")
+    return (f"{'replaced' if replaced else 'wrote'} {out} ({fmt}): {summary['items']} mission "
+            f"items, {summary['fence_items']} fence, {summary['rally_items']} rally{extra}")
 
 
 def export(scenario: Scenario, path: np.ndarray, out: str | Path, options: BuildOptions | None = None, *,

@@ -6,10 +6,15 @@ Small planning budgets and the built-in emulator at 10x speed keep the whole fil
 
 from __future__ import annotations
 
+import sys
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
+
+sys.path.insert(0, str(Path(__file__).parent))  # --import-mode=importlib: shared helpers
+from _pilot import errors, messages, wait_until  # noqa: E402
 
 from groundstation.pipeline import opening, planning
 from groundstation.tui.app import UavplanApp
@@ -21,23 +26,6 @@ from missions import formats
 from missions.scenarios import scenario_names
 
 SIZE = (160, 50)
-
-
-async def wait_until(pilot, pred, timeout_s: float = 60.0, what="condition") -> None:
-    """Poll ``pred``; ``what`` (a string, or a callable giving one at failure time) names it."""
-    t_end = time.monotonic() + timeout_s
-    while not pred():
-        if time.monotonic() >= t_end:
-            raise AssertionError(f"{what() if callable(what) else what} not reached within {timeout_s} s")
-        await pilot.pause(0.05)
-
-
-def messages(app) -> list[str]:
-    return [n.message for n in app._notifications]
-
-
-def errors(app) -> list[str]:
-    return [n.message for n in app._notifications if n.severity == "error"]
 
 
 async def type_into(pilot, selector: str, text: str) -> None:

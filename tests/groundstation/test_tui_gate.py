@@ -10,9 +10,7 @@ while armed, a path of another scenario is refused naming both.
 
 from __future__ import annotations
 
-import importlib.util
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -22,28 +20,11 @@ from groundstation.tui.app import UavplanApp
 from groundstation.tui.screens.dialogs import ConfirmScreen
 from groundstation.tui.screens.scenario import ScenarioScreen
 
-_spec = importlib.util.spec_from_file_location("_unsafe_cases", Path(__file__).with_name("_unsafe_cases.py"))
-cases = importlib.util.module_from_spec(_spec)
-sys.modules.setdefault("_unsafe_cases", cases)
-_spec.loader.exec_module(cases)
+sys.path.insert(0, str(Path(__file__).parent))  # --import-mode=importlib: shared helpers
+import _unsafe_cases as cases  # noqa: E402
+from _pilot import errors, messages, wait_until  # noqa: E402
 
 SIZE = (160, 50)
-
-
-async def wait_until(pilot, pred, timeout_s: float = 60.0, what="condition") -> None:
-    t_end = time.monotonic() + timeout_s
-    while not pred():
-        if time.monotonic() >= t_end:
-            raise AssertionError(f"{what() if callable(what) else what} not reached within {timeout_s} s")
-        await pilot.pause(0.05)
-
-
-def errors(app) -> list[str]:
-    return [n.message for n in app._notifications if n.severity == "error"]
-
-
-def messages(app) -> list[str]:
-    return [n.message for n in app._notifications]
 
 
 def question(app) -> str:
