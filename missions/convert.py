@@ -38,6 +38,7 @@ import pymap3d
 from numpy.typing import ArrayLike, NDArray
 
 from missions.items import FLOAT32_MAX, Cmd, Frame, MissionItem, wire_problem
+from missions.limits import MAX_ALTITUDE_M, MAX_DISTANCE_FROM_HOME_M, MAX_MISSION_ITEMS
 from missions.mission import Mission
 from planners.scenario import Home, Scenario
 
@@ -152,6 +153,19 @@ def _check_path(path: ArrayLike) -> FloatArray:
         raise ValueError(f"path must have shape (n >= 2, 3), got {p.shape}")
     if not np.all(np.isfinite(p)):
         raise ValueError("path has non-finite coordinates")
+    if len(p) + 3 > MAX_MISSION_ITEMS:  # home, takeoff, speed, n - 1 waypoints, end
+        raise ValueError(f"path of {len(p):,} waypoints: its mission would have more than the "
+                         f"{MAX_MISSION_ITEMS:,} items a MAVLink mission can count (uint16)")
+    horizontal = np.hypot(p[:, 0], p[:, 1])
+    far = int(np.argmax(horizontal))
+    if horizontal[far] > MAX_DISTANCE_FROM_HOME_M:
+        raise ValueError(f"waypoint {far} is {horizontal[far]:.4g} m from home, beyond the "
+                         f"{MAX_DISTANCE_FROM_HOME_M:g} m a mission may reach (latitude and longitude "
+                         "would wrap around)")
+    high = int(np.argmax(np.abs(p[:, 2])))
+    if abs(p[high, 2]) >= MAX_ALTITUDE_M:
+        raise ValueError(f"waypoint {high}: altitude {p[high, 2]:.4g} m; MAVLink's float32 carries "
+                         f"altitudes to the centimetre only below {MAX_ALTITUDE_M:g} m")
     return p
 
 

@@ -15,6 +15,8 @@ from enum import IntEnum
 
 from pymavlink.dialects.v20 import common as mavlink
 
+from missions.limits import MAX_ALTITUDE_M
+
 
 class Cmd(IntEnum):
     """The MAV_CMD numbers our missions use (pymavlink's common dialect)."""
@@ -69,6 +71,8 @@ LOCAL_E4 = 1e4
 
 #: Largest finite 32-bit float (MISSION_ITEM_INT params and z are ``float``).
 FLOAT32_MAX = 3.4028234663852886e38
+#: Below 2^16 m a float32 altitude steps by at most 2^-7 m (7.8 mm); at 2^17 m by 1.6 cm.
+FLOAT32_CM_ALTITUDE_M = MAX_ALTITUDE_M
 _INT32_MAX = 2**31 - 1
 
 
@@ -147,6 +151,9 @@ def wire_problem(item: MissionItem) -> str | None:
         v = getattr(item, name)
         if not (math.isnan(v) or abs(v) <= FLOAT32_MAX):
             return f"{name} {v} does not fit a 32-bit float"
+    if item.frame in GLOBAL_FRAMES and not math.isnan(item.z) and abs(item.z) >= FLOAT32_CM_ALTITUDE_M:
+        return (f"altitude {item.z:.4g} m: MAVLink's float32 carries altitudes to the centimetre "
+                f"only below {FLOAT32_CM_ALTITUDE_M:g} m")
     glob = item.frame in GLOBAL_FRAMES
     scale = _xy_scale(item.frame)
     for name, lim in (("x", 90.0), ("y", 180.0)):

@@ -11,6 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from missions.items import Cmd, Frame, MissionItem, MissionType
+from missions.limits import MAX_MISSION_ITEMS
 
 
 class MissionFileError(ValueError):
@@ -62,6 +63,13 @@ class Mission:
                            ("rally", MissionType.RALLY)):
             seq = tuple(getattr(self, name))
             object.__setattr__(self, name, seq)
+            # MISSION_COUNT.count is a uint16; ArduPilot counts home (seq 0) among the items
+            wire = len(seq) + (name == "items")
+            if wire > MAX_MISSION_ITEMS:
+                raise MissionFileError(
+                    f"{len(seq):,} {'mission items' if name == 'items' else name + ' items'}"
+                    + (" (with home)" if name == "items" else "")
+                    + f", more than the {MAX_MISSION_ITEMS:,} a MAVLink mission can count (uint16)")
             for i, it in enumerate(seq):
                 if it.seq != i:
                     raise ValueError(f"{name}[{i}] has seq {it.seq}, expected {i}")

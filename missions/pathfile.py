@@ -33,6 +33,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from missions.limits import MAX_WAYPOINTS, LimitError, check_nesting
 from planners.result import PlanResult
 
 STATUSES = ("exact", "approximate", "failed")
@@ -122,6 +123,8 @@ def _waypoints(v: Any) -> NDArray[np.float64]:
         raise PathFileError(f"waypoints: expected a list of [x, y, z], got {type(v).__name__}")
     if len(v) < 2:
         raise PathFileError(f"waypoints: need at least 2 waypoints, got {len(v)}")
+    if len(v) > MAX_WAYPOINTS:  # before converting any: memory and work grow with them
+        raise PathFileError(f"waypoints: {len(v):,} waypoints, more than the {MAX_WAYPOINTS:,} a path may have")
     for i, p in enumerate(v):
         if not isinstance(p, list) or len(p) != 3:
             raise PathFileError(f"waypoints[{i}]: expected [x, y, z], got {json.dumps(p)[:40]}")
@@ -219,7 +222,10 @@ def from_document(d: Any) -> PathDoc:
 def loads(text: str) -> PathDoc:
     """Parse a path document (JSON text); malformed input raises :class:`PathFileError`."""
     try:
+        check_nesting(text, "path file")
         d = json.loads(text)
+    except LimitError as e:
+        raise PathFileError(str(e)) from None
     except json.JSONDecodeError as e:
         raise PathFileError(f"not valid JSON: {e.msg} at line {e.lineno} column {e.colno}") from None
     except RecursionError:

@@ -26,6 +26,7 @@ import math
 from typing import Any
 
 from missions.items import Cmd, Frame, MissionItem, MissionType, wire_problem
+from missions.limits import LimitError, check_nesting
 from missions.mission import Mission, MissionFileError, renumber
 
 _POLY = {Cmd.NAV_FENCE_POLYGON_VERTEX_INCLUSION: True,
@@ -213,10 +214,15 @@ def _rally_items(rp: dict[str, Any]) -> tuple[MissionItem, ...]:
 def loads(text: str) -> Mission:
     """Parse ``.plan`` JSON text; errors name the JSON line/column or field path."""
     try:
+        check_nesting(text, ".plan")
         doc = json.loads(text)
+    except LimitError as e:
+        raise MissionFileError(str(e)) from None
     except json.JSONDecodeError as e:
         raise MissionFileError(f"line {e.lineno}, column {e.colno}: invalid JSON: {e.msg}") \
             from None
+    except RecursionError:
+        raise MissionFileError(".plan: nested too deeply") from None
     if not isinstance(doc, dict):
         raise _err("(top level)", "expected a JSON object")
     if _get(doc, "fileType", "", (str,)) != "Plan":

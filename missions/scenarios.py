@@ -22,6 +22,7 @@ from typing import Any
 
 import numpy as np
 
+from missions import limits
 from planners.scenario import (
     AltitudeBand,
     Bounds,
@@ -149,6 +150,9 @@ def scenario_from_dict(d: Mapping[str, Any], *, source: str = "",
         lo, hi = ctx.vec(b[ax], f"bounds.{ax}", 2)
         if not lo < hi:
             raise ctx.err(f"bounds.{ax}", f"lower bound {lo} must be below upper bound {hi}")
+        if max(abs(lo), abs(hi)) > limits.MAX_DISTANCE_FROM_HOME_M:
+            raise ctx.err(f"bounds.{ax}", f"[{lo:g}, {hi:g}] reaches beyond the "
+                          f"{limits.MAX_DISTANCE_FROM_HOME_M:g} m from home a scenario may span")
         lims[ax] = (lo, hi)
     bounds = Bounds(x=lims["x"], y=lims["y"], z=lims["z"])
 
@@ -169,6 +173,11 @@ def scenario_from_dict(d: Mapping[str, Any], *, source: str = "",
     if home is None:
         raise ctx.err("home", "missing (only a DEM scenario may leave it out: its raster's centre is used)")
 
+    n_obstacles = sum(len(d[k]) for k in ("obstacles", "radars", "moving_obstacles")
+                      if isinstance(d.get(k), list))
+    if n_obstacles > limits.MAX_OBSTACLES:  # before building any of them
+        raise ctx.err("obstacles", f"{n_obstacles:,} obstacles, radars and moving obstacles, more than "
+                      f"the {limits.MAX_OBSTACLES:,} a scenario may have")
     obstacles = []
     for i, o in enumerate(ctx.items(d.get("obstacles", []), "obstacles")):
         k = f"obstacles[{i}]"
@@ -307,9 +316,14 @@ def scenario_names() -> list[str]:
 def loads(text: str, *, source: str = "", base_dir: Path | None = None) -> Scenario:
     """Parse TOML text into a validated Scenario."""
     try:
+        limits.check_nesting(text, "TOML", toml=True)
         doc = tomllib.loads(text)
+    except limits.LimitError as e:
+        raise _Ctx(source).err("", str(e)) from None
     except tomllib.TOMLDecodeError as e:
         raise _Ctx(source).err("", f"invalid TOML: {e}") from None
+    except RecursionError:  # belt and braces: the depth check should have caught it
+        raise _Ctx(source).err("", f"TOML nested more than {limits.MAX_NESTING_DEPTH} levels") from None
     return scenario_from_dict(doc, source=source, base_dir=base_dir)
 
 
@@ -329,9 +343,9 @@ def load_scenario(ref: str | Path) -> Scenario:
         names = ", ".join(scenario_names())
         raise ScenarioError(f"{ref}: no such file or bundled scenario (bundled: {names})")
     try:
-        text = path.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as e:
-        raise ScenarioError(f"{ref}: cannot read: {e}") from None
+        text = limits.read_input(path, str(ref))
+    except limits.LimitError as e:
+        raise ScenarioError(str(e)) from None
     return loads(text, source=str(ref) if bundled else str(path), base_dir=path.parent)
 
 

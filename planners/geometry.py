@@ -64,6 +64,10 @@ BoolArray = NDArray[np.bool_]
 SPACING_FRACTION = 0.5
 #: Cap on samples per leg (bounds memory on fine DEMs: 5 m cells over a 7 km map).
 MAX_SAMPLES_PER_LEG = 256
+#: Point-cylinder distances computed at once by :func:`cylinder_clearance` (2 arrays of
+#: this many float64: 128 MB); more points are taken in chunks, so memory per obstacle is
+#: bounded (see ``planners.limits``).
+CLEARANCE_CHUNK_DISTANCES = 8_000_000
 #: Largest penetration (m) a certified segment check may miss.
 SEGMENT_TOL_M = 1e-3
 _MAX_REFINE = 40
@@ -103,6 +107,16 @@ def cylinder_clearance(scenario: Scenario, points: ArrayLike) -> FloatArray:
     centers, radii, heights = scenario.cylinder_arrays
     if radii.size == 0:
         return np.full(p.shape[:-1], np.inf)
+    n_points = int(np.prod(p.shape[:-1], dtype=np.int64))
+    if n_points * radii.size > CLEARANCE_CHUNK_DISTANCES and n_points > 1:
+        # many points x many cylinders: in chunks of points, so that the temporaries stay
+        # at 2 x CLEARANCE_CHUNK_DISTANCES floats whatever the number of obstacles
+        flat = p.reshape(-1, 3)
+        step = max(1, CLEARANCE_CHUNK_DISTANCES // radii.size)
+        out = np.empty(n_points)
+        for i in range(0, n_points, step):
+            out[i:i + step] = cylinder_clearance(scenario, flat[i:i + step])
+        return out.reshape(p.shape[:-1])
     # in place on contiguous components: this runs on every dense sample of a swarm
     x, y, z = (np.ascontiguousarray(p[..., i])[..., None] for i in range(3))
     with np.errstate(over="ignore"):  # astronomically far points: distance inf, as it should be

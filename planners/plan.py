@@ -22,6 +22,7 @@ from typing import Any, Literal
 
 import numpy as np
 
+from planners.limits import check_work
 from planners.result import PlanResult
 from planners.scenario import Scenario
 
@@ -155,6 +156,7 @@ def plan(scenario: Scenario, planner: str = "ahapso", *, params: Any = None,
     stops the run (the result says ``stopped by callback``).
     """
     info = planner_info(planner)
+    check_work(scenario, params)  # before any array of the swarm is allocated
     native = _adapt(info, scenario, callback)
     early = _check_endpoints(scenario, planner)
     if early is not None:

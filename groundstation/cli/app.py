@@ -77,6 +77,14 @@ def check_output(path: Path | str | None, what: str) -> None:
         raise UserError(f"{what} {path}: {e.strerror}") from None
 
 
+def check_population(pop: int | None) -> None:
+    """``--pop`` of an experiment against the named limit, before any run starts."""
+    from missions.limits import MAX_POPULATION
+
+    if pop is not None and pop > MAX_POPULATION:
+        raise UserError(f"--pop {pop:,}: more than the {MAX_POPULATION:,} particles allowed")
+
+
 def check_bench_outputs(plot: Path | None, json: Path | None) -> None:
     """Before an experiment runs: ``--plot DIR`` is created (not a file), ``--json OUT``
     names a file in an existing directory (or is ``-``, stdout). Bad paths are bad input,

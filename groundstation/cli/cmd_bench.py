@@ -20,6 +20,7 @@ from groundstation.cli.app import (
     UserError,
     bench_app,
     check_bench_outputs,
+    check_population,
     is_stdout,
     write_png,
     write_results,
@@ -126,6 +127,7 @@ def bench_terrain_cmd(
     from groundstation.experiments.terrain import TerrainSettings, run_terrain, terrain_pngs
 
     check_path(rerun)
+    check_population(pop)
     with experiment_errors():
         settings = TerrainSettings(scenarios=names(scenarios, "--scenarios"), planners=names(planners, "--planners"),
                                    runs=runs, pop=pop, budget=budget_of(iters, budget), waypoints=waypoints,

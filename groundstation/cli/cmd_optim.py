@@ -13,6 +13,7 @@ from groundstation.cli.app import (
     UserError,
     bench_app,
     check_output,
+    check_population,
     is_stdout,
     write_png,
     write_results,
@@ -61,6 +62,7 @@ def cec2017_cmd(
         run_experiment,
     )
 
+    check_population(pop)
     with experiment_errors():
         s = cec_settings(methods, functions, dim, runs, iters, max_nfev, pop, seed)
     if runs_file is None and json not in (None, "-"):

@@ -34,6 +34,8 @@ from typing import Any, Literal, Protocol
 
 import numpy as np
 
+from missions.limits import check_scheduler, check_workers
+
 Executor = Literal["serial", "local", "dask"]
 EXECUTORS: tuple[str, ...] = ("serial", "local", "dask")
 
@@ -214,6 +216,10 @@ def run_tasks(tasks: Sequence[Any], fn: Callable[[Any], Any], *, executor: str =
         raise ValueError("executor 'dask' needs a scheduler address (tcp://HOST:PORT)")
     if resume and results_path is None:
         raise ValueError("resume needs a results file")
+    if workers is not None:
+        _check_limit(check_workers, workers)
+    if executor == "dask" and scheduler:
+        _check_limit(check_scheduler, scheduler)
     path = Path(results_path) if results_path is not None else None
     done: dict[str, TaskResult] = {}
     if not resume and path is not None and path.exists():
@@ -225,6 +231,8 @@ def run_tasks(tasks: Sequence[Any], fn: Callable[[Any], Any], *, executor: str =
                              "remove it or run without --resume")
         done = {k: r for k, r in old.items() if r.ok and k in set(keys)}
     todo = [t for t in tasks if t.key not in done]
+    # connect before the results file is touched: an unreachable scheduler is its own error
+    dask = _open_dask(executor, workers, scheduler) if todo and executor != "serial" else None
     sink = _Sink(path, _jsonable(meta) if meta is not None else None, append=resume)
     if progress is not None:
         progress.start(label, len(tasks), len(done))
@@ -245,41 +253,64 @@ def run_tasks(tasks: Sequence[Any], fn: Callable[[Any], Any], *, executor: str =
             for t in todo:
                 collect(call_task(fn, t))
         else:
-            _run_dask(todo, fn, collect, executor, workers, scheduler)
+            assert dask is not None
+            _run_dask(todo, fn, collect, *dask)
     finally:
         if progress is not None:
             progress.close()
         sink.close()
+        if dask is not None:
+            dask[0].close()
+            if dask[1] is not None:
+                dask[1].close()
     return [results[k] for k in keys]
 
 
-def _run_dask(todo: Iterable[Any], fn: Callable[[Any], Any], collect: Callable[[TaskResult], None],
-              executor: str, workers: int | None, scheduler: str | None) -> None:
-    from distributed import Client, LocalCluster, as_completed
+def _check_limit(check: Callable[[Any], None], value: Any) -> None:
+    from groundstation.experiments.errors import ExperimentInputError
+    from missions.limits import LimitError
 
-    todo = list(todo)
-    check_importable(fn, todo[0])
-    cluster = None
+    try:
+        check(value)
+    except LimitError as e:
+        raise ExperimentInputError(str(e)) from None
+
+
+def _open_dask(executor: str, workers: int | None, scheduler: str | None) -> tuple[Any, Any]:
+    """(client, cluster or None): a local cluster, or a client of the scheduler at
+    ``scheduler``; one that cannot be reached within SCHEDULER_CONNECT_TIMEOUT_S is bad
+    input naming ``--scheduler``."""
+    from distributed import Client, LocalCluster
+
+    from groundstation.experiments.errors import ExperimentInputError
+    from missions.limits import SCHEDULER_CONNECT_TIMEOUT_S
+
     if executor == "local":
         n = workers or min(os.cpu_count() or 1, 4)
         cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
                                silence_logs=logging.ERROR, dashboard_address=":0")  # random port: no clash
-        client = Client(cluster)
-    else:
-        client = Client(scheduler)
+        return Client(cluster), cluster
     try:
-        futures = {client.submit(call_task, fn, t, key=f"task-{t.key}", pure=False): t.key for t in todo}
-        for fut in as_completed(list(futures)):
-            try:
-                r = fut.result()
-            except Exception as e:  # the worker died or the task could not run there
-                r = TaskResult(futures[fut], False, None, f"{type(e).__name__}: {e}")
-            collect(r)
-            fut.release()
-    finally:
-        client.close()
-        if cluster is not None:
-            cluster.close()
+        return Client(scheduler, timeout=SCHEDULER_CONNECT_TIMEOUT_S), None
+    except (OSError, TimeoutError, ValueError) as e:
+        raise ExperimentInputError(f"--scheduler {scheduler}: cannot reach a Dask scheduler there "
+                                   f"within {SCHEDULER_CONNECT_TIMEOUT_S:g} s ({type(e).__name__})") from None
+
+
+def _run_dask(todo: Iterable[Any], fn: Callable[[Any], Any], collect: Callable[[TaskResult], None],
+              client: Any, cluster: Any) -> None:
+    from distributed import as_completed
+
+    todo = list(todo)
+    check_importable(fn, todo[0])
+    futures = {client.submit(call_task, fn, t, key=f"task-{t.key}", pure=False): t.key for t in todo}
+    for fut in as_completed(list(futures)):
+        try:
+            r = fut.result()
+        except Exception as e:  # the worker died or the task could not run there
+            r = TaskResult(futures[fut], False, None, f"{type(e).__name__}: {e}")
+        collect(r)
+        fut.release()
 
 
 def check_importable(fn: Callable[[Any], Any], task: Any) -> None:

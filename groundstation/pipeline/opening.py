@@ -17,7 +17,6 @@ device such as ``/dev/zero`` would hang or grow without end).
 from __future__ import annotations
 
 import math
-import stat
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -25,35 +24,23 @@ from typing import Any
 import numpy as np
 
 from groundstation.pipeline.errors import PipelineError
+from missions.limits import MAX_INPUT_BYTES  # noqa: F401 (the named limit, re-exported)
 from planners.result import PlanResult
 from planners.scenario import Scenario
 
-#: Largest scenario, path or mission file read: 64 MiB (a 65,535-item mission in the
-#: most verbose format is about 20 MiB).
-MAX_INPUT_BYTES = 64 * 2**20
 #: A mission file is shown against a bundled scenario whose home is this close (m).
 NEAREST_SCENARIO_M = 20e3
 
 
 def read_text(path: str | Path) -> str:
-    """The UTF-8 text of a regular file (PipelineError naming the file otherwise)."""
-    p = Path(path).expanduser()
+    """The UTF-8 text of a regular file (PipelineError naming the file otherwise):
+    :func:`missions.limits.read_input`, the one reader with the named size limit."""
+    from missions.limits import LimitError, read_input
+
     try:
-        st = p.stat()
-    except FileNotFoundError:
-        raise PipelineError(f"{p}: cannot read: no such file") from None
-    except OSError as e:
-        raise PipelineError(f"{p}: cannot read: {e.strerror or e}") from None
-    if stat.S_ISDIR(st.st_mode):
-        raise PipelineError(f"{p}: is a directory")
-    if not stat.S_ISREG(st.st_mode):
-        raise PipelineError(f"{p}: not a regular file")
-    if st.st_size > MAX_INPUT_BYTES:
-        raise PipelineError(f"{p}: {st.st_size} bytes, more than the {MAX_INPUT_BYTES} a file may have")
-    try:
-        return p.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as e:
-        raise PipelineError(f"{p}: cannot read: {getattr(e, 'strerror', None) or e}") from None
+        return read_input(path)
+    except LimitError as e:
+        raise PipelineError(str(e)) from None
 
 
 def load_scenario(ref: str | Path) -> Scenario:

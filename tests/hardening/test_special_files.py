@@ -124,7 +124,9 @@ def check_refused(name: str, build: Callable[[Path, Path], list[str]], suffix: s
     assert r.returncode == 2, f"{name} over a {kind}: exit {r.returncode}; stderr {r.stderr!r}"
     assert "Traceback" not in r.stderr
     assert lines and lines[-1].startswith("error: "), r.stderr
-    assert NOT_REPLACED in lines[-1] or "is a directory" in lines[-1], lines[-1]
+    # /dev/null has no extension: a writer that needs one may refuse it for that first
+    assert (NOT_REPLACED in lines[-1] or "is a directory" in lines[-1]
+            or (kind == "devnull" and "cannot tell the format" in lines[-1])), lines[-1]
     assert kind_of(target) == before, f"{name} replaced the {kind} {target}"
     if kind in ("chardev", "devnull"):
         assert stat.S_ISCHR(os.stat(target).st_mode)

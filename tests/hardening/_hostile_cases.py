@@ -1,0 +1,241 @@
+"""The hostile cases of issue 25 (see :mod:`tests.hardening._hostile`), grouped by theme.
+
+Every group is a list of :class:`~tests.hardening._hostile.Case`; ``CASES`` is all of
+them. Cases marked ``fast`` are the default run's sample.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import stat
+from collections.abc import Callable
+from pathlib import Path
+
+from tests.hardening._hostile import Case
+
+HOME = (47.397742, 8.545594, 488.0)
+SCEN_HEAD = ('name = "h"\nkind = "obstacles"\nbounds = {{ x = [0, {b}], y = [0, {b}], z = [0, 100] }}\n'
+             'start = [8, 12, 10]\ngoal = [185, 125, 15]\n'
+             'home = {{ lat = 47.397742, lon = 8.545594, alt = 488.0 }}\n')
+
+
+# ----------------------------------------------------------------------------- files
+def scenario(tmp: Path, *, bounds: float = 200, obstacles: int = 1, extra: str = "", name: str = "s.toml") -> Path:
+    f = tmp / name
+    obs = ",\n".join(f"  {{ center = [{20 + (i % 300) * 0.5}, {150 + (i // 300) * 0.01}], radius = 0.1, height = 5 }}"
+                     for i in range(obstacles))
+    f.write_text(SCEN_HEAD.format(b=bounds) + extra + (f"obstacles = [\n{obs}\n]\n" if obstacles else ""))
+    return f
+
+
+def wpl_file(tmp: Path, n: int, name: str = "m.waypoints") -> Path:
+    lat, lon, alt = HOME
+    rows = [f"0\t1\t0\t16\t0\t0\t0\t0\t{lat}\t{lon}\t{alt}\t1"]
+    rows += [f"{i}\t0\t3\t16\t0\t0\t0\t0\t{lat + 1e-6 * (i % 1000):.8f}\t{lon:.8f}\t20\t1" for i in range(1, n + 1)]
+    f = tmp / name
+    f.write_text("QGC WPL 110\n" + "\n".join(rows) + "\n")
+    return f
+
+
+def path_file(tmp: Path, n: int, *, scenario_ref: str = "env1", far: float = 0.0, name: str = "p.json") -> Path:
+    pts = [[8.0 + (177.0 * i) / max(n - 1, 1), 12.0 + (113.0 * i) / max(n - 1, 1), 20.0] for i in range(n)]
+    if far:
+        pts[len(pts) // 2] = [far, far, 20.0]
+    f = tmp / name
+    f.write_text(json.dumps({"scenario": scenario_ref, "waypoints": pts}))
+    return f
+
+
+def deep_json(tmp: Path, depth: int, name: str = "deep.plan") -> Path:
+    f = tmp / name
+    f.write_text('{"fileType": "Plan", "mission": ' + "[" * depth + "]" * depth + "}")
+    return f
+
+
+def deep_toml(tmp: Path, depth: int, name: str = "deep.toml", *, tables: bool = False) -> Path:
+    f = tmp / name
+    body = ("x = " + "{a = " * depth + "1" + "}" * depth) if tables else ("x = " + "[" * depth + "]" * depth)
+    f.write_text(SCEN_HEAD.format(b=200) + body + "\n")
+    return f
+
+
+def sparse(tmp: Path, size: int, name: str) -> Path:
+    f = tmp / name
+    with open(f, "wb") as h:
+        h.truncate(size)  # a hole: no disk used
+    return f
+
+
+def fifo(tmp: Path, name: str) -> Path:
+    f = tmp / name
+    os.mkfifo(f)
+    return f
+
+
+def still_fifo(name: str) -> Callable[[Path], None]:
+    def check(tmp: Path) -> None:
+        assert stat.S_ISFIFO(os.stat(tmp / name).st_mode), f"{name} is no longer a FIFO"
+    return check
+
+
+def no_file(name: str) -> Callable[[Path], None]:
+    def check(tmp: Path) -> None:
+        assert not (tmp / name).exists(), f"{name} was written"
+    return check
+
+
+# ----------------------------------------------------------------------------- inputs
+# (command template, where the file goes): {f} is the hostile file
+READERS: list[tuple[str, Callable[[str], list[str]]]] = [
+    ("scenario check", lambda f: ["scenario", "check", f]),
+    ("scenario show", lambda f: ["scenario", "show", f]),
+    ("plan", lambda f: ["plan", f, "--planner", "fpapf", "--seed", "0"]),
+    ("evaluate path", lambda f: ["evaluate", "env1", f]),
+    ("evaluate scenario", lambda f: ["evaluate", f, "p.json"]),
+    ("import", lambda f: ["import", f]),
+    ("export", lambda f: ["export", f, "--format", "plan", "--out", "out.plan"]),
+    ("verify", lambda f: ["verify", f, "--controller", "pid", "--seed", "0"]),
+]
+
+
+def _reader_cases() -> list[Case]:
+    out = []
+    specials: list[tuple[str, Callable[[Path, str], Path], str, str]] = [
+        ("/dev/zero", lambda t, ext: Path("/dev/zero"), "not a regular file", ""),
+        ("FIFO without writer", lambda t, ext: fifo(t, f"in{ext}"), "not a regular file", f"in"),
+        ("1 GB file", lambda t, ext: sparse(t, 2**30, f"big{ext}"), "bytes, more than", ""),
+        ("directory", lambda t, ext: (t / f"d{ext}").mkdir() or t / f"d{ext}", "is a directory", ""),
+        ("missing file", lambda t, ext: t / f"none{ext}", "no such file", ""),
+        ("binary garbage", lambda t, ext: (t / f"g{ext}").write_bytes(os.urandom(4096)) and t / f"g{ext}", "", ""),
+    ]
+    for rname, argv in READERS:
+        ext = {"scenario check": ".toml", "scenario show": ".toml", "plan": ".toml", "evaluate scenario": ".toml",
+               "import": ".waypoints"}.get(rname, ".json")
+        for sname, mk, frag, keep in specials:
+            def make(tmp: Path, mk=mk, ext=ext, argv=argv) -> list[str]:
+                path_file(tmp, 3)
+                return argv(str(mk(tmp, ext)))
+            check = still_fifo(f"in{ext}") if keep else None
+            if rname == "export":
+                check = no_file("out.plan")
+            fast = (rname, sname) in {("scenario check", "/dev/zero"), ("import", "FIFO without writer"),
+                                      ("evaluate path", "1 GB file"), ("plan", "FIFO without writer")}
+            out.append(Case(f"read {sname} as {rname}", make, 2, frag, check, fast))
+    return out
+
+
+# ----------------------------------------------------------------------------- sizes
+def _size_cases() -> list[Case]:
+    c = []
+    c.append(Case("70,001-item .waypoints: import", lambda t: ["import", str(wpl_file(t, 70_001))], 2,
+                  "65535", fast=True))
+    c.append(Case("70,001-item .waypoints: evaluate against a scenario",
+                  lambda t: ["import", str(wpl_file(t, 70_001)), "--scenario", "env1"], 2, "65535"))
+    c.append(Case("65,535-item .waypoints (home + 65,534): import is fine",
+                  lambda t: ["import", str(wpl_file(t, 65_534)), "--json"], 0))
+    c.append(Case("70,001-item .waypoints: upload refused before connecting",
+                  lambda t: ["upload", str(wpl_file(t, 70_001)), "--connect", "udpout:127.0.0.1:9", "--timeout", "1"],
+                  2, "65535"))
+    c.append(Case("100,000 obstacles: scenario check",
+                  lambda t: ["scenario", "check", str(scenario(t, obstacles=100_000))], 2, "obstacles", fast=True))
+    c.append(Case("100,000 obstacles: plan",
+                  lambda t: ["plan", str(scenario(t, obstacles=100_000)), "--planner", "fpapf", "--seed", "0"],
+                  2, "obstacles"))
+    c.append(Case("100,000 obstacles: sitl --scenario",
+                  lambda t: ["sitl", "--scenario", str(scenario(t, obstacles=100_000)), "--listen",
+                             "udpin:127.0.0.1:0"], 2, "obstacles"))
+    c.append(Case("1,000 obstacles: scenario check is fine",
+                  lambda t: ["scenario", "check", str(scenario(t, obstacles=1000))], 0))
+    for b in ("1e9", "1e7", "1e300"):
+        c.append(Case(f"bounds of {b} m: plan fpapf",
+                      lambda t, b=b: ["plan", str(scenario(t, bounds=float(b))), "--planner", "fpapf", "--seed", "0"],
+                      2, "", fast=b == "1e9"))
+        c.append(Case(f"bounds of {b} m: plan ahapso",
+                      lambda t, b=b: ["plan", str(scenario(t, bounds=float(b))), "--planner", "ahapso", "--seed", "0",
+                                      "--iters", "2", "--pop", "4"], (0, 1, 2), ""))
+    for n in (1_000_000, 200_000):
+        for cmd in ("evaluate", "verify", "export", "plot"):
+            def make(t: Path, n=n, cmd=cmd) -> list[str]:
+                p = str(path_file(t, n))
+                return {"evaluate": ["evaluate", "env1", p], "verify": ["verify", p, "--controller", "pid"],
+                        "export": ["export", p, "--format", "plan", "--out", "o.plan"],
+                        "plot": ["verify", p, "--controller", "pid", "--plot", "o.png"]}[cmd]
+            c.append(Case(f"path of {n:,} waypoints: {cmd}", make, 2, "waypoints",
+                          no_file("o.plan") if cmd == "export" else None, fast=(n, cmd) == (1_000_000, "evaluate")))
+    c.append(Case("--pop 1000000000", lambda t: ["plan", "map1", "--planner", "ahapso", "--pop", "1000000000"],
+                  2, "--pop", fast=True))
+    c.append(Case("--pop 1000000000 pso", lambda t: ["plan", "map1", "--planner", "pso", "--pop", "1000000000"],
+                  2, "--pop"))
+    c.append(Case("--pop 0", lambda t: ["plan", "map1", "--planner", "ahapso", "--pop", "0"], 2, ""))
+    c.append(Case("--pop -5", lambda t: ["plan", "map1", "--planner", "ahapso", "--pop", "-5"], 2, ""))
+    c.append(Case("--waypoints 100000000", lambda t: ["plan", "map1", "--planner", "ahapso", "--waypoints", "100000000"],
+                  2, "--waypoints", fast=True))
+    c.append(Case("--waypoints 100000000 fpapf",
+                  lambda t: ["plan", "env1", "--planner", "fpapf", "--waypoints", "100000000"], 2, ""))
+    c.append(Case("--pop 100000 --waypoints 1000: samples per evaluation",
+                  lambda t: ["plan", "map1", "--planner", "ahapso", "--pop", "100000", "--waypoints", "1000"],
+                  2, "samples"))
+    c.append(Case("--iters 10**12", lambda t: ["plan", "env1", "--planner", "fpapf", "--iters", str(10**12)], 2, ""))
+    c.append(Case("bench terrain --pop 1000000000",
+                  lambda t: ["bench", "terrain", "--pop", "1000000000", "--runs", "1", "--executor", "serial"], 2, "--pop"))
+    c.append(Case("bench cec2017 --pop 1000000000",
+                  lambda t: ["bench", "cec2017", "--pop", "1000000000", "--runs", "1", "--executor", "serial",
+                             "--no-progress"], 2, "pop"))
+    return c
+
+
+# ----------------------------------------------------------------------------- executors
+def _executor_cases() -> list[Case]:
+    c = []
+    benches = {
+        "terrain": ["bench", "terrain", "--scenarios", "map1", "--planners", "pso", "--runs", "2", "--iters", "2"],
+        "cec2017": ["bench", "cec2017", "--methods", "pso", "--functions", "1", "--dim", "10", "--runs", "2",
+                    "--iters", "2", "--no-progress"],
+        "obstacles": ["bench", "obstacles", "--scenarios", "env1", "--planners", "tapf", "--runs", "2",
+                      "--no-progress"],
+        "reliability": ["bench", "reliability", "--trials", "2", "--settings", "loss-0", "--no-progress"],
+    }
+    for b, base in benches.items():
+        for w in ("100000", "0", "-1"):
+            c.append(Case(f"bench {b} --workers {w}",
+                          lambda t, base=base, w=w: [*base, "--executor", "local", "--workers", w], 2, "--workers",
+                          fast=(b, w) in {("terrain", "100000"), ("cec2017", "0")}))
+        for sch in ("tcp://127.0.0.1:1", "not a url", "http://127.0.0.1:8786", "tcp://", "tcp://127.0.0.1:99999"):
+            c.append(Case(f"bench {b} --scheduler {sch!r}",
+                          lambda t, base=base, sch=sch: [*base, "--executor", "dask", "--scheduler", sch], 2,
+                          "--scheduler", fast=(b, sch) in {("terrain", "tcp://127.0.0.1:1"), ("cec2017", "not a url")}))
+    return c
+
+
+# ----------------------------------------------------------------------------- nesting
+def _nesting_cases() -> list[Case]:
+    c = []
+    for depth in (100_000, 5_000, 200):
+        c.append(Case(f".plan nested {depth} deep: import", lambda t, d=depth: ["import", str(deep_json(t, d))], 2,
+                      "", fast=depth == 100_000))
+        c.append(Case(f"path file nested {depth} deep: evaluate",
+                      lambda t, d=depth: ["evaluate", "env1", str(deep_json(t, d, "deep.json"))], 2, ""))
+        c.append(Case(f"path file nested {depth} deep: export",
+                      lambda t, d=depth: ["export", str(deep_json(t, d, "deep.json")), "--out", "o.plan"], 2, "",
+                      no_file("o.plan")))
+        for tables in (False, True):
+            kind = "inline tables" if tables else "arrays"
+            c.append(Case(f"TOML {kind} nested {depth} deep: scenario check",
+                          lambda t, d=depth, tb=tables: ["scenario", "check", str(deep_toml(t, d, tables=tb))], 2, "",
+                          fast=(depth, tables) == (100_000, False)))
+            c.append(Case(f"TOML {kind} nested {depth} deep: sitl --scenario",
+                          lambda t, d=depth, tb=tables: ["sitl", "--scenario", str(deep_toml(t, d, tables=tb)),
+                                                         "--listen", "udpin:127.0.0.1:0"], 2, "",
+                          fast=(depth, tables) == (100_000, True)))
+            c.append(Case(f"TOML {kind} nested {depth} deep: plan",
+                          lambda t, d=depth, tb=tables: ["plan", str(deep_toml(t, d, tables=tb)), "--planner",
+                                                         "fpapf"], 2, ""))
+    return c
+
+
+def all_cases() -> list[Case]:
+    return [*_reader_cases(), *_size_cases(), *_executor_cases(), *_nesting_cases()]
+
+
+CASES: list[Case] = all_cases()
