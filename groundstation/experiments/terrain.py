@@ -104,14 +104,33 @@ def median_curve(histories: list[np.ndarray]) -> np.ndarray:
     return np.median(H, axis=0)
 
 
-def format_table(table: dict[str, dict[str, dict[str, float]]], planners: list[str]) -> str:
+def mark_against_best(table: dict[str, dict[str, Any]], fitness: dict[str, np.ndarray], alpha: float = 0.05) -> None:
+    """Per map, each planner's ``vs_best``: ``"best"`` for the planner of lowest mean final
+    fitness, else ``"tie"``, ``"worse"`` or ``"better"`` against it (Wilcoxon rank-sum at
+    ``alpha``, :func:`planners.benchmarks.stats.compare`; ``"better"`` when the medians
+    disagree with the means). Fewer than 5 runs: ``"-"`` (the test cannot reach 0.05 with
+    such samples in any useful way)."""
+    from planners.benchmarks.stats import compare
+
+    best = min(table, key=lambda p: (table[p]["mean"], p))
+    for p, row in table.items():
+        if p == best:
+            row["vs_best"] = "best"
+        elif min(fitness[p].size, fitness[best].size) < 5:
+            row["vs_best"] = "-"
+        else:
+            row["vs_best"] = {"win": "better", "tie": "tie", "loss": "worse"}[compare(fitness[p], fitness[best], alpha)]
+
+
+def format_table(table: dict[str, dict[str, Any]], planners: list[str]) -> str:
     rows = [("Worst", "worst", "{:.4g}"), ("Best", "best", "{:.4g}"), ("Mean", "mean", "{:.4g}"),
-            ("STD", "std", "{:.4g}"), ("Success", "success_rate", "{:.0%}"), ("Time s", "mean_time_s", "{:.3f}")]
+            ("STD", "std", "{:.4g}"), ("Success", "success_rate", "{:.0%}"), ("Time s", "mean_time_s", "{:.3f}"),
+            ("vs best", "vs_best", "{}")]
     head = f"{'Map':<8} {'Indicator':<9} " + " ".join(f"{p.upper():>10}" for p in planners)
     out = [head]
     for sname, per in table.items():
         for i, (label, key, fmt) in enumerate(rows):
-            cells = " ".join(f"{fmt.format(per[p][key]):>10}" for p in planners)
+            cells = " ".join(f"{fmt.format(per[p].get(key, '-')):>10}" for p in planners)
             out.append(f"{sname if i == 0 else '':<8} {label:<9} {cells}")
     return "\n".join(out)
 
@@ -133,7 +152,8 @@ class TerrainReport:
         s = self.settings
         head = (f"bench terrain: {s.runs} runs x {len(s.planners)} planners x {len(s.scenarios)} maps, "
                 f"pop {s.pop}, {s.budget.describe()}, seed {s.seed}, {self.wall_s:.1f} s wall ({self.executor})")
-        return head + "\n" + format_table(self.table, list(s.planners))
+        return (head + "\n" + format_table(self.table, list(s.planners))
+                + "\nvs best: Wilcoxon rank-sum (alpha 0.05) against the planner of lowest mean on that map")
 
     def best_runs(self, scenario: str) -> dict[str, dict[str, Any]]:
         """Per planner, its run of lowest final fitness on ``scenario``."""
@@ -198,6 +218,8 @@ def run_terrain(settings: TerrainSettings, build_params: ParamsBuilder, *, execu
                                   np.array([r["success"] for r in by[m, p]]),
                                   np.array([r["runtime_s"] for r in by[m, p]])) for p in s.planners}
              for m in s.scenarios}
+    for m in s.scenarios:
+        mark_against_best(table[m], {p: np.array([r["fitness"] for r in by[m, p]]) for p in s.planners})
     curves = {m: {p: median_curve([r["history"] for r in by[m, p]]) for p in s.planners} for m in s.scenarios}
     return TerrainReport(s, executor, scs, table, curves, by, errors, wall)
 
@@ -218,4 +240,4 @@ def terrain_pngs(report: TerrainReport) -> dict[str, bytes]:
 
 
 __all__ = ["PAPER_PLANNERS", "TerrainReport", "TerrainSettings", "TerrainTask", "fitness_stats",
-           "format_table", "median_curve", "planner_params", "run_terrain", "terrain_pngs", "terrain_task"]
+           "format_table", "mark_against_best", "median_curve", "planner_params", "run_terrain", "terrain_pngs", "terrain_task"]

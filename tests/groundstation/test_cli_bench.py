@@ -185,3 +185,23 @@ def test_bench_terrain_equal_evaluations_by_default(tmp_path):
     assert json.loads(out.read_text())["settings"]["budget_rule"] == {"setting": "equal-iterations", "iters": 5,
                                                                       "max_nfev": None}
     assert "equal iterations: 5 per run" in text
+
+
+def test_terrain_table_marks_each_planner_against_the_best_by_wilcoxon():
+    from groundstation.experiments.terrain import format_table, mark_against_best
+
+    rng = np.random.default_rng(0)
+    a = 150 + rng.random(10)
+    fit = {"a": a, "b": a + 0.01, "c": 160 + rng.random(10),
+           "d": np.array([150.0, np.inf, 151, 152, 150.5, 150.2, 150.1, 150.3, 150.4, 150.6])}
+    table = {p: {"mean": float(np.mean(f))} for p, f in fit.items()}
+    mark_against_best(table, fit)
+    assert table["a"]["vs_best"] == "best"  # lowest mean (d's inf makes its mean inf)
+    assert table["b"]["vs_best"] == "tie" and table["c"]["vs_best"] == "worse"
+    few = {p: f[:3] for p, f in fit.items()}
+    table = {p: {"mean": float(np.mean(f))} for p, f in few.items()}
+    mark_against_best(table, few)
+    assert table["c"]["vs_best"] == "-"  # too few runs to test
+    rows = {m: {p: {k: 1.0 for k in ("worst", "best", "mean", "std", "success_rate", "mean_time_s")} | r
+                for p, r in table.items()} for m in ("map1",)}
+    assert "vs best" in format_table(rows, list(table))
