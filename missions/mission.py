@@ -67,9 +67,8 @@ class Mission:
             wire = len(seq) + (name == "items")
             if wire > MAX_MISSION_ITEMS:
                 raise MissionFileError(
-                    f"{len(seq):,} {'mission items' if name == 'items' else name + ' items'}"
-                    + (" (with home)" if name == "items" else "")
-                    + f", more than the {MAX_MISSION_ITEMS:,} a MAVLink mission can count (uint16)")
+                    f"{len(seq):,} {'mission items and home' if name == 'items' else name + ' items'}"
+                    f", more than the {MAX_MISSION_ITEMS:,} a MAVLink mission can count (uint16)")
             for i, it in enumerate(seq):
                 if it.seq != i:
                     raise ValueError(f"{name}[{i}] has seq {it.seq}, expected {i}")

@@ -16,6 +16,8 @@ from typing import Any, NoReturn
 import numpy as np
 import typer
 
+from groundstation.textsafe import printable
+
 app = typer.Typer(
     name="uavplan",
     help="MAVLink ground-station mission planner: plan, verify, export, upload, fly.",
@@ -39,7 +41,7 @@ class JobFailed(Exception):
 
 def fail(message: str, code: int = 2) -> NoReturn:
     """Print a one-line error and exit (2 = bad input, 1 = job failed)."""
-    typer.echo(f"error: {message}", err=True)
+    typer.echo(f"error: {printable(message)}", err=True)
     raise typer.Exit(code)
 
 
@@ -187,16 +189,16 @@ def main() -> None:
         ctx = getattr(e, "ctx", None)
         where = ctx.command_path if ctx is not None else "uavplan"
         message = " ".join(e.format_message().split())
-        typer.echo(f"error: {where}: {message}", err=True)
+        typer.echo(f"error: {printable(where)}: {printable(message)}", err=True)
         sys.exit(e.exit_code)
     except typer.Abort:
         typer.echo("interrupted", err=True)
         sys.exit(130)
-    except UserError as e:
-        typer.echo(f"error: {e}", err=True)
+    except UserError as e:  # messages quote files and vehicles: control bytes escaped
+        typer.echo(f"error: {printable(e)}", err=True)
         sys.exit(2)
     except JobFailed as e:
-        typer.echo(f"error: {e}", err=True)
+        typer.echo(f"error: {printable(e)}", err=True)
         sys.exit(1)
     except KeyboardInterrupt:
         typer.echo("interrupted", err=True)
@@ -204,7 +206,7 @@ def main() -> None:
     except Exception as e:  # a bug: one line unless asked for the traceback
         if os.environ.get("UAVPLAN_DEBUG"):
             raise
-        typer.echo(f"error: internal error: {type(e).__name__}: {e} "
+        typer.echo(f"error: internal error: {type(e).__name__}: {printable(e)} "
                    "(set UAVPLAN_DEBUG=1 for the traceback)", err=True)
         sys.exit(3)
     if rc == 130:  # typer returns Ctrl-C (its Abort) as exit code 130 rather than raising

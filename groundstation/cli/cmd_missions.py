@@ -21,6 +21,7 @@ from typing import Annotated, Any
 import typer
 
 from groundstation.cli.app import app, emit_json, fail
+from groundstation.textsafe import printable
 from missions import formats
 from missions.convert import (
     MissionOptions,
@@ -147,8 +148,8 @@ def export_cmd(
         emit_json(summary)
         return
     for w in summary["warnings"]:
-        typer.echo(f"warning: {w}", err=True)
-    typer.echo(build.export_line(out, name, summary))
+        typer.echo(f"warning: {printable(w)}", err=True)
+    typer.echo(printable(build.export_line(out, name, summary), newlines=True))
 
 
 # -- import -----------------------------------------------------------------------------
@@ -174,9 +175,9 @@ def _write_path(file: Path, out: Path | None, scenario: str, path: Any, name: st
 
 def _echo_path(sc: Scenario | None, path: Any, out: Path | None) -> None:
     if sc is not None and path is not None:
-        typer.echo(f"path in {sc.name}: {len(path)} waypoints")
+        typer.echo(f"path in {printable(sc.name)}: {len(path)} waypoints")
         if out is not None:
-            typer.echo(f"wrote {out}")
+            typer.echo(f"wrote {printable(out)}")
 
 
 def _import_kml(file: Path, scenario: str | None, out: Path | None, json: bool) -> None:
@@ -198,7 +199,7 @@ def _import_kml(file: Path, scenario: str | None, out: Path | None, json: bool) 
                    "line": geo.tolist(), "path": None if path is None else path.tolist(),
                    "scenario": None if sc is None else sc.name})
         return
-    typer.echo(f"{file} (kml): a path line of {len(geo)} points, no mission items (KML has none)")
+    typer.echo(f"{printable(file)} (kml): a path line of {len(geo)} points, no mission items (KML has none)")
     for la, lo, al in geo:
         typer.echo(f"  {la:.8f} {lo:.8f} {al:9.2f} m AMSL")
     _echo_path(sc, path, out)
@@ -264,7 +265,7 @@ def import_cmd(
                    "scenario": None if sc is None else sc.name})
         return
     lat, lon, alt = mission.home
-    typer.echo(f"{file} ({name}): home {lat:.8f}, {lon:.8f}, {alt:.2f} m AMSL; "
+    typer.echo(f"{printable(file)} ({name}): home {lat:.8f}, {lon:.8f}, {alt:.2f} m AMSL; "
                f"{len(mission.items)} mission items, {len(mission.fence)} fence, "
                f"{len(mission.rally)} rally")
     for it in mission.items + mission.fence + mission.rally:

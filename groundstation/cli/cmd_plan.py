@@ -27,6 +27,7 @@ from groundstation.cli.app import (
 from groundstation.pipeline import PipelineError
 from groundstation.pipeline import planning as pl
 from groundstation.rerun_log.cli import RerunOpt, RerunSpawnOpt, check_path, recording
+from groundstation.textsafe import printable
 
 
 def _progress_line(planner: str, params: Any) -> Any:
@@ -90,7 +91,7 @@ def plan_cmd(
                 rec.log_scene(sc)
                 log = rec.plan_logger(sc, planner, planner_params=params)
             if not json:  # --json: stdout and stderr carry nothing but the JSON
-                typer.echo(f"planning: {planner} on {sc.name}, seed {seed} ...", err=True)
+                typer.echo(f"planning: {planner} on {printable(sc.name)}, seed {seed} ...", err=True)
             r = pl.run_plan(sc, planner, params, rng=make_rng(seed),
                             callback=pl.chain(log, _progress_line(planner, params)))
             if sys.stderr.isatty():
@@ -111,6 +112,6 @@ def plan_cmd(
     if json:
         emit_json(pl.result_summary(sc, r, seed))
     else:
-        typer.echo(pl.summary_text(sc, r, seed))
+        typer.echo(printable(pl.summary_text(sc, r, seed), newlines=True))
     if not r.success:
         raise JobFailed(f"{planner} found no valid path on {sc.name}: {r.reason}")

@@ -8,6 +8,7 @@ from typing import Annotated
 import typer
 
 from groundstation.cli.app import UserError, emit_json, scenario_app
+from groundstation.textsafe import printable
 from missions.scenarios import (
     ScenarioError,
     dumps,
@@ -27,7 +28,7 @@ def load_or_fail(ref: str | Path) -> Scenario:
 
 
 def summary(sc: Scenario) -> str:
-    parts = [f"{sc.name} ({sc.kind})"]
+    parts = [f"{printable(sc.name)} ({sc.kind})"]
     if sc.terrain is not None:
         parts.append(f"{len(sc.terrain.peaks)} peaks" if hasattr(sc.terrain, "peaks")
                      else "DEM terrain" if hasattr(sc.terrain, "source") else "gridded terrain")
@@ -61,7 +62,7 @@ def show_cmd(scenario: Annotated[str, typer.Argument(help="bundled name or TOML 
     if json:
         emit_json(scenario_to_dict(sc))
     else:
-        typer.echo(dumps(sc), nl=False)
+        typer.echo(printable(dumps(sc), newlines=True), nl=False)
 
 
 @scenario_app.command("check")
@@ -75,11 +76,11 @@ def check_cmd(files: Annotated[list[str], typer.Argument(help="scenario files or
             sc = load_scenario(f)
             results.append({"file": f, "ok": True, "summary": summary(sc)})
             if not json:
-                typer.echo(f"ok: {f}: {summary(sc)}")
+                typer.echo(f"ok: {printable(f)}: {summary(sc)}")
         except ScenarioError as e:
             bad += 1
             results.append({"file": f, "ok": False, "error": str(e)})
-            typer.echo(f"error: {e}", err=True)  # stderr: stdout stays pure JSON
+            typer.echo(f"error: {printable(e)}", err=True)  # stderr: stdout stays pure JSON
     if json:
         emit_json(results)
     if bad:

@@ -30,6 +30,7 @@ from groundstation.link.signing import ENV_VAR, SigningKey, resolve_key
 from groundstation.link.telemetry import VehicleStatus
 from groundstation.pipeline import PipelineError, Refused
 from groundstation.rerun_log.cli import RerunOpt, RerunSpawnOpt, check_path, recording
+from groundstation.textsafe import printable
 
 ConnectOpt = Annotated[str, typer.Option("--connect", help="udpin:HOST:PORT, udpout:HOST:PORT, "
                                          "tcp:HOST:PORT, tcpin:HOST:PORT or serial:DEV:BAUD")]
@@ -388,7 +389,7 @@ def _fly(file: Path, *, connect: str | None, signing_key: str | None, no_verify:
         if now - last[0] < (0.2 if tty else 2.0):
             return
         last[0] = now
-        line = format_status(s, total)
+        line = printable(format_status(s, total))  # STATUSTEXT from the vehicle: escaped
         sys.stderr.write(f"\r{line}\x1b[K" if tty else line + "\n")
         sys.stderr.flush()
 

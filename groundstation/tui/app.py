@@ -48,6 +48,13 @@ class UavplanApp(App[None]):
         self._link_logger_for: str | None = None
         self.hangup = False  # the terminal went away (SIGHUP)
 
+    def notify(self, message: str, *args: Any, **kwargs: Any) -> None:
+        """Every notification with control characters escaped (names, errors and vehicle
+        messages come from files and the network)."""
+        from groundstation.textsafe import printable
+
+        super().notify(printable(message, newlines=True), *args, **kwargs)
+
     # -- lifecycle ---------------------------------------------------------------------------
     def on_mount(self) -> None:
         from groundstation.tui.screens.start import StartScreen

@@ -24,6 +24,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from rich.text import Text
 
+from groundstation.textsafe import printable
 from planners.scenario import Scenario
 
 FloatArray = NDArray[np.float64]
@@ -501,9 +502,11 @@ def vehicle_lines(status: Any, *, url: str = "", connected: bool = False, total:
     mission = f"item {m.current + 1}/{n_items} (seq {m.current})" if n_items else "no mission"
     if m.reached >= 0:
         mission += f"  reached {m.reached}"
-    return [("Link", link), ("Mode", status.mode or "?"), ("Armed", "ARMED" if status.armed else "disarmed"),
-            ("Landed", status.landed), ("Battery", batt), ("Position", pos), ("Mission", mission),
-            ("Message", status.last_text or "-")]
+    # mode and message come from the vehicle: control characters escaped
+    return [("Link", link), ("Mode", printable(status.mode or "?")),
+            ("Armed", "ARMED" if status.armed else "disarmed"),
+            ("Landed", printable(status.landed)), ("Battery", batt), ("Position", pos), ("Mission", mission),
+            ("Message", printable(status.last_text or "-"))]
 
 
 def help_rows(bindings: Iterable[tuple[str, str]]) -> list[tuple[str, str]]:
@@ -532,7 +535,7 @@ def scenario_summary(scenario: Scenario) -> str:
                     (len(scenario.moving_obstacles), "moving obstacles")):
         if n:
             feats.append(f"{n} {what}")
-    return f"{scenario.name} ({scenario.kind}): {size}; " + (", ".join(feats) or "empty")
+    return f"{printable(scenario.name)} ({scenario.kind}): {size}; " + (", ".join(feats) or "empty")
 
 
 def progress_text(done: int, total: int, best: float, label: str = "iteration") -> str:

@@ -129,14 +129,14 @@ def _reader_cases() -> list[Case]:
 def _size_cases() -> list[Case]:
     c = []
     c.append(Case("70,001-item .waypoints: import", lambda t: ["import", str(wpl_file(t, 70_001))], 2,
-                  "65535", fast=True))
+                  "65,535", fast=True))
     c.append(Case("70,001-item .waypoints: evaluate against a scenario",
-                  lambda t: ["import", str(wpl_file(t, 70_001)), "--scenario", "env1"], 2, "65535"))
+                  lambda t: ["import", str(wpl_file(t, 70_001)), "--scenario", "env1"], 2, "65,535"))
     c.append(Case("65,535-item .waypoints (home + 65,534): import is fine",
                   lambda t: ["import", str(wpl_file(t, 65_534)), "--json"], 0))
     c.append(Case("70,001-item .waypoints: upload refused before connecting",
                   lambda t: ["upload", str(wpl_file(t, 70_001)), "--connect", "udpout:127.0.0.1:9", "--timeout", "1"],
-                  2, "65535"))
+                  2, "65,535"))
     c.append(Case("100,000 obstacles: scenario check",
                   lambda t: ["scenario", "check", str(scenario(t, obstacles=100_000))], 2, "obstacles", fast=True))
     c.append(Case("100,000 obstacles: plan",

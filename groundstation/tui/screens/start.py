@@ -10,13 +10,14 @@ from textual.widgets import Footer, Header, OptionList, Static
 from textual.widgets.option_list import Option
 
 from groundstation.pipeline.opening import Entry
+from groundstation.textsafe import printable
 
 
 def entry_prompt(e: Entry) -> Text:
     t = Text()
-    t.append(f"{e.title}", style="bold")
+    t.append(printable(e.title), style="bold")
     t.append(f"  [{e.kind}]\n", style="dim")
-    t.append(e.description or "(no description)", style="")
+    t.append(printable(e.description or "(no description)", newlines=True), style="")
     return t
 
 
