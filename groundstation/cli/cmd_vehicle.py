@@ -31,6 +31,9 @@ def sitl_command(
                                       "ground-station heartbeat while flying."),
     fence_action: str = typer.Option("warn", help="On leaving the uploaded geofence: none | "
                                      "warn | rtl."),
+    battery: float = typer.Option(100.0, help="Battery charge at power-on, percent."),
+    arm_min_battery: float = typer.Option(15.0, help="Pre-arm check: arming is denied below this "
+                                          "charge, percent (PX4 BAT_LOW_THR 15 %; 0: off)."),
     json_out: bool = typer.Option(False, "--json", help="Print the status as one JSON object "
                                   "per second on stdout instead of a status line."),
 ) -> None:
@@ -48,7 +51,8 @@ def sitl_command(
     try:
         kw: dict = dict(sysid=sysid, autopilot=autopilot, speedup=speedup, drop=drop,
                         duplicate=duplicate, reorder=reorder, gcs_timeout_s=gcs_timeout,
-                        fence_action=fence_action)
+                        fence_action=fence_action, battery=battery / 100.0,
+                        arm_min_battery=arm_min_battery / 100.0)
         if signing_key:
             kw["signing_key"] = parse_signing_key(signing_key)
         if home:

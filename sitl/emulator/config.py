@@ -40,6 +40,11 @@ class EmulatorConfig:
                          default GF_ACTION = 1) or ``rtl``
     reject_item          fault injection: ``(seq, MAV_MISSION_RESULT)`` answers that upload item
                          with that error code (tests of the ground station's error handling)
+    battery              charge at power-on, a fraction of a full battery (1.0 = full)
+    arm_min_battery      pre-arm check: arming is denied (COMMAND_ACK DENIED and a STATUSTEXT)
+                         below this charge; PX4 refuses to arm below its low-battery threshold
+                         BAT_LOW_THR = 15 %, ArduPilot with BATT_ARM_VOLT / BATT_ARM_MAH set;
+                         0 disables the check
     tick_hz              wall-clock rate of the simulation/telemetry loop
     vehicle              flight envelope (speeds, accelerations, acceptance radius)
     """
@@ -63,6 +68,8 @@ class EmulatorConfig:
     max_items: int = 10000
     fence_action: str = "warn"
     reject_item: tuple[int, int] | None = None
+    battery: float = 1.0
+    arm_min_battery: float = 0.15
     tick_hz: float = 50.0
     vehicle: VehicleLimits = field(default_factory=VehicleLimits)
 
@@ -81,6 +88,10 @@ class EmulatorConfig:
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0):
                 raise ValueError(f"{name} must be a positive finite number")
+        for name in ("battery", "arm_min_battery"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and 0.0 <= v <= 1.0):
+                raise ValueError(f"{name} must be a fraction in [0, 1], got {v}")
         if self.item_retries < 0 or self.max_items < 1:
             raise ValueError("item_retries must be >= 0 and max_items >= 1")
         if self.signing_key is not None and len(self.signing_key) != 32:

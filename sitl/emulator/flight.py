@@ -76,7 +76,7 @@ class Vehicle:
         self.armed = False
         self.mode = FlightMode.HOLD
         self.landing = False
-        self.battery = 1.0
+        self.battery = config.battery
         self.speed_mps = self.limits.cruise_speed_mps
         self.events: list[VehicleEvent] = []
         self._armed_on_ground_s = 0.0
@@ -157,6 +157,12 @@ class Vehicle:
         self._sync_mission()
         if not self.armed:
             if not self.on_ground:
+                return mav.MAV_RESULT_DENIED
+            low = self.config.arm_min_battery
+            if self.battery < low:  # the pre-arm check of PX4 and ArduPilot
+                # STATUSTEXT carries 50 characters: this is at most 44
+                self._say(f"Arming denied: battery {100 * self.battery:.0f}% < {100 * low:.0f}% minimum",
+                          mav.MAV_SEVERITY_CRITICAL)
                 return mav.MAV_RESULT_DENIED
             self.armed = True
             self._armed_on_ground_s = 0.0
