@@ -7,7 +7,8 @@
 >>> res.fun < 1e-3
 True
 
-Methods: ``pso``, ``ahapso``, ``gwo``, ``dbo``, ``ssa``, ``clspso``, ``sapso`` (see
+Methods: ``pso``, ``ahapso``, ``ahapso-tuned`` (AHAPSO with the tuning study's choices,
+:class:`AHAPSOTunedParams`), ``gwo``, ``dbo``, ``ssa``, ``clspso``, ``sapso`` (see
 :func:`method_names`); each has a frozen parameter dataclass whose defaults are the
 paper's table "Algorithm Parameters" (:func:`params_class`).
 
@@ -35,7 +36,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from planners.optimize import ahapso, clspso, cmaes, dbo, gwo, pso, sapso, scipy_de, ssa
 from planners.optimize._core import Method, Objective, as_bounds
-from planners.optimize.ahapso import AHAPSOParams
+from planners.optimize.ahapso import AHAPSOParams, AHAPSOTunedParams
 from planners.optimize.clspso import CLSPSOParams
 from planners.optimize.cmaes import CMAESParams
 from planners.optimize.dbo import DBOParams
@@ -46,6 +47,7 @@ from planners.optimize.scipy_de import DEParams
 from planners.optimize.ssa import SSAParams
 
 _METHODS: dict[str, Method] = {m.METHOD.name: m.METHOD for m in (pso, ahapso, gwo, dbo, ssa, clspso, sapso)}
+_METHODS[ahapso.TUNED.name] = ahapso.TUNED  # the tuning study's AHAPSO (docs/optimizer-study.md)
 # Peers from other libraries (thin adapters): pycma, SciPy, and pygmo where it installs
 # (wheels for Linux x86-64; without it the three pygmo methods are simply not offered).
 _METHODS.update({m.METHOD.name: m.METHOD for m in (cmaes, scipy_de)})
@@ -236,6 +238,6 @@ def _result(method: str, obj: Objective, state: Any, history: list[float], messa
         method=method, info=dict(state.info()))
 
 
-__all__ = ["AHAPSOParams", "CLSPSOParams", "CMAESParams", "DBOParams", "DEParams", "GWOParams", "OptimizeResult",
+__all__ = ["AHAPSOParams", "AHAPSOTunedParams", "CLSPSOParams", "CMAESParams", "DBOParams", "DEParams", "GWOParams", "OptimizeResult",
            "PSOParams", "SAPSOParams", "SSAParams", "evals_per_iteration", "is_adapter", "is_batched",
            "method_names", "minimize", "params_class"]

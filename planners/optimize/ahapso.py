@@ -197,4 +197,28 @@ def _evals(n: int, p: AHAPSOParams, t: int, T: int) -> float:
     return float(n * (3 if p.chaos != "off" and t > p.chaos_start * T else 2))
 
 
+@dataclass(frozen=True, kw_only=True)
+class AHAPSOTunedParams(AHAPSOParams):
+    """AHAPSO as the tuning study selected it (``docs/optimizer-study.md``): the paper's
+    parameters except
+
+    bee_dims
+        ``"one"``: the employed-bee step on one random dimension (classic ABC,
+        Karaboga 2005) instead of all of them.
+
+    Selected by Friedman mean rank over the odd-numbered CEC2017 functions at D = 10,
+    10,000 D evaluations, pop 30, 2 runs (a reduced protocol): among bee step one/all x
+    chaos paper/symmetric/off it ranked first (2.67; one + chaos off 3.00, the paper's
+    form last, 4.77). The chaotic phase stays the paper's (``chaos="paper"``, which
+    ranked within noise of ``"off"``); the mutation rate, inertia schedule and
+    population were not tuned (the study ran out of time) and keep the paper's values.
+    Every other field is as in :class:`AHAPSOParams` (the paper's): w1, inertia, w2, c1,
+    c2, p_m, mu, v_max_frac, boundary, chaos, bee_greedy, bee_target, chaos_start,
+    chaos_radius, chaos_greedy.
+    """
+
+    bee_dims: Literal["all", "one"] = "one"
+
+
 METHOD = Method("ahapso", AHAPSOParams, init, step, _evals)
+TUNED = Method("ahapso-tuned", AHAPSOTunedParams, init, step, _evals)

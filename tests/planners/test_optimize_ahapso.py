@@ -109,3 +109,19 @@ def test_inertia_schedules_exp_as_the_paper_linear_as_shi_eberhart():
     a, b, c = (minimize(f, [(-5, 5)] * 4, method="ahapso", pop_size=10, max_iter=20, rng=np.random.default_rng(3),
                         params=p) for p in (paper, lin, AHAPSOParams(inertia="exp")))
     assert a.fun == c.fun and a.fun != b.fun
+
+
+def test_ahapso_tuned_is_ahapso_with_the_study_choices():
+    from planners.optimize import AHAPSOTunedParams, method_names
+    from planners.plan import planner_names
+
+    assert "ahapso-tuned" in method_names() and "ahapso-tuned" in planner_names("terrain")
+    p = AHAPSOTunedParams()
+    assert (p.bee_dims, p.chaos) == ("one", "paper")
+    assert (p.w1, p.c1, p.c2, p.p_m, p.inertia) == (0.9, 1.5, 1.5, 0.1, "exp")  # the paper's otherwise
+    f = lambda X: np.sum((X - 1.0) ** 2, axis=1)  # noqa: E731
+    run = dict(pop_size=10, max_iter=30, max_nfev=500)
+    a = minimize(f, [(-5, 5)] * 4, method="ahapso-tuned", rng=np.random.default_rng(4), **run)
+    b = minimize(f, [(-5, 5)] * 4, method="ahapso", rng=np.random.default_rng(4),
+                 params=AHAPSOParams(bee_dims="one"), **run)
+    assert a.fun == b.fun and a.nfev == b.nfev <= 500 and a.method == "ahapso-tuned"

@@ -47,7 +47,7 @@ def _run(method, fun=None, *, seed=3, pop=12, iters=25, **kw):
 
 
 def test_registry_has_the_issue_methods():
-    ours = {"pso", "ahapso", "gwo", "dbo", "ssa", "clspso", "sapso"}
+    ours = {"pso", "ahapso", "ahapso-tuned", "gwo", "dbo", "ssa", "clspso", "sapso"}
     assert set(method_names(adapters=False)) == ours
     assert set(METHODS) - ours >= {"cmaes", "de"}          # pycma, SciPy (pygmo's where it installs)
     assert all(opt.is_adapter(m) != (m in ours) for m in METHODS)
@@ -140,7 +140,7 @@ def test_no_python_loops_in_method_modules():
     (The iteration loop is in ``__init__``; ``_core`` holds the per-point adapter.)"""
     folder = Path(opt.__file__).parent
     modules = [p for p in folder.glob("*.py") if p.name not in ("__init__.py", "_core.py")]
-    assert {p.stem for p in modules} >= set(method_names(adapters=False))
+    assert {p.stem for p in modules} >= {m.removesuffix("-tuned") for m in method_names(adapters=False)}
     assert {p.stem for p in modules} >= {"cmaes", "scipy_de", "pygmo_adapters"}  # adapters too
     for p in modules:
         assert _loops(ast.parse(p.read_text())) == [], p.name
