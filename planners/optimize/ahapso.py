@@ -15,6 +15,12 @@ One iteration ``t`` of ``T``:
 Where the paper is silent the choice is a parameter (see :class:`AHAPSOParams`).
 Evaluations per iteration: ``2 pop`` before ``chaos_start T``, ``3 pop`` after; so 1000
 iterations of AHAPSO cost about 2.25x the evaluations of 1000 PSO iterations.
+
+Tuning study (``docs/optimizer-study.md``; equal evaluations, 10,000 D, reduced to 2 runs):
+on the odd CEC2017 functions at D = 10 the bee step on one dimension ranked first of the
+six bee x chaos variants and the paper's form last (Friedman 2.67 vs 4.77, p = 0.008);
+that choice is registered as ``ahapso-tuned`` (:class:`AHAPSOTunedParams`). The paper's
+form is ``ahapso`` with the defaults of :class:`AHAPSOParams`.
 """
 
 from __future__ import annotations
