@@ -45,6 +45,8 @@ class EmulatorConfig:
                          below this charge; PX4 refuses to arm below its low-battery threshold
                          BAT_LOW_THR = 15 %, ArduPilot with BATT_ARM_VOLT / BATT_ARM_MAH set;
                          0 disables the check
+    max_peers            ground stations one ``udpin`` endpoint answers (first come; a peer
+                         counts once it sent a valid, and with signing a signed, message)
     tick_hz              wall-clock rate of the simulation/telemetry loop
     vehicle              flight envelope (speeds, accelerations, acceptance radius)
     """
@@ -70,6 +72,7 @@ class EmulatorConfig:
     reject_item: tuple[int, int] | None = None
     battery: float = 1.0
     arm_min_battery: float = 0.15
+    max_peers: int = 4
     tick_hz: float = 50.0
     vehicle: VehicleLimits = field(default_factory=VehicleLimits)
 
@@ -92,6 +95,8 @@ class EmulatorConfig:
             v = getattr(self, name)
             if not (math.isfinite(v) and 0.0 <= v <= 1.0):
                 raise ValueError(f"{name} must be a fraction in [0, 1], got {v}")
+        if not (isinstance(self.max_peers, int) and 1 <= self.max_peers <= 1024):
+            raise ValueError(f"max_peers must be an integer in 1..1024, got {self.max_peers!r}")
         if self.item_retries < 0 or self.max_items < 1:
             raise ValueError("item_retries must be >= 0 and max_items >= 1")
         if self.signing_key is not None and len(self.signing_key) != 32:

@@ -125,7 +125,8 @@ class Emulator:
                 ep = UdpEndpoint(url, sysid=cfg.sysid, compid=cfg.compid,
                                  on_message=self._on_message, signing_key=cfg.signing_key,
                                  link_id=i, drop=cfg.drop, duplicate=cfg.duplicate,
-                                 reorder=cfg.reorder, rng=rng)
+                                 reorder=cfg.reorder, rng=rng, max_peers=cfg.max_peers,
+                                 hint=self.telemetry.heartbeat)
                 await ep.open()
                 self.endpoints.append(ep)
         except BaseException:

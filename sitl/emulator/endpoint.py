@@ -1,6 +1,10 @@
 """UDP endpoints named by URL, each with its own codec and lossy-link shim.
 
-``udpin:HOST:PORT`` binds and answers every peer heard from in the last ``peer_timeout_s``;
+``udpin:HOST:PORT`` binds and answers the peers heard from in the last ``peer_timeout_s``:
+at most ``max_peers`` of them (first come), and only peers that sent a valid MAVLink
+message (good CRC; with signing, a good signature). A datagram of garbage, or an unsigned
+HEARTBEAT to a signing vehicle, gets nothing back: without this, one spoofed HEARTBEAT
+per source port bought about 30 telemetry datagrams back in 3 s (issue 25);
 ``udpout:HOST:PORT`` sends to a fixed address (and hears whatever comes back). MAVSDK-style
 ``udpin://`` / ``udpout://`` and mavutil's ``udp:`` (= udpin) are accepted too.
 """
@@ -18,6 +22,14 @@ from pymavlink.dialects.v20 import ardupilotmega as mav
 
 from sitl.emulator.codec import make_codec
 from sitl.emulator.lossy import LossyLink
+
+
+#: Peers one ``udpin`` endpoint streams telemetry to: a ground station, a companion
+#: computer, a second GCS and a logger. PX4 streams each MAVLink instance to one remote.
+MAX_PEERS = 4
+#: Signed HEARTBEATs per second sent, in all, to sources whose messages failed the
+#: signature check (see ``UdpEndpoint._send_hint``).
+HINTS_PER_S = 2
 
 
 class EndpointError(OSError):
@@ -71,8 +83,16 @@ class UdpEndpoint(asyncio.DatagramProtocol):
                  on_message: Callable[[UdpEndpoint, mav.MAVLink_message], None],
                  signing_key: bytes | None = None, link_id: int = 0,
                  drop: float = 0.0, duplicate: float = 0.0, reorder: float = 0.0,
-                 rng: np.random.Generator | None = None, peer_timeout_s: float = 10.0) -> None:
+                 rng: np.random.Generator | None = None, peer_timeout_s: float = 10.0,
+                 max_peers: int = MAX_PEERS,
+                 hint: Callable[[], mav.MAVLink_message] | None = None) -> None:
         self.url = url
+        self._hint = hint
+        self._hints_sent: dict[tuple, float] = {}
+        self._signing = signing_key is not None
+        self.max_peers = max_peers
+        self._from: tuple | None = None  # source of the datagram being parsed
+        self.refused_peers = 0  # sources that sent valid messages while max_peers were live
         self.codec = make_codec(_Writer(self), sysid=sysid, compid=compid,
                                 signing_key=signing_key, link_id=link_id)
         rng_in, rng_out = (rng or np.random.default_rng(0)).spawn(2)  # seeded: reproducible
@@ -116,8 +136,7 @@ class UdpEndpoint(asyncio.DatagramProtocol):
 
     def datagram_received(self, data: bytes, addr) -> None:  # type: ignore[override]
         now = time.monotonic()
-        if self.url.mode == "in":
-            self._peers[addr] = now
+        self._from = addr if self.url.mode == "in" else None
         for datagram in self.incoming.push(data, now):
             self._parse(datagram)
 
@@ -138,12 +157,60 @@ class UdpEndpoint(asyncio.DatagramProtocol):
 
     def _parse(self, datagram: bytes) -> None:
         msgs = self.codec.parse_buffer(datagram) or []
+        if self.url.mode == "in":
+            # a datagram is whole: a torn frame from one source must not swallow the next
+            # source's datagram (the codec is shared by every peer of the endpoint)
+            self.codec.buf = bytearray()
+            self.codec.buf_index = 0
+            self.codec.expected_length = mav.HEADER_LEN_V1 + 2
         for msg in msgs:
             if msg.get_type() in ("BAD_DATA", "UNKNOWN"):
                 self.rejected += msg.get_type() == "BAD_DATA"
+                if getattr(msg, "reason", "") == "Invalid signature":
+                    self._send_hint(time.monotonic())
                 continue
+            if self._signing and not msg.get_signed():
+                continue  # e.g. RADIO_STATUS, accepted unsigned: it does not make a peer
             self.received += 1
+            self._admit(time.monotonic())
             self._on_message(self, msg)
+
+    def _admit(self, now: float) -> None:
+        """The source of a valid message becomes (or stays) a peer, up to ``max_peers``."""
+        addr = self._from
+        if addr is None:
+            return
+        if addr not in self._peers:
+            self._expire(now)
+            if len(self._peers) >= self.max_peers:
+                self.refused_peers += 1
+                return
+        self._peers[addr] = now
+
+    def _send_hint(self, now: float) -> None:
+        """One signed HEARTBEAT to a source whose message failed the signature check, so
+        that its ground station can say "wrong key" or "the vehicle signs" rather than "no
+        vehicle": at most one per source per ``peer_timeout_s`` and HINTS_PER_S in all, so
+        a flood gets back less than it sends."""
+        addr = self._from
+        if addr is None or self._hint is None or self.transport is None or addr in self._peers:
+            return
+        for a in [a for a, t in self._hints_sent.items() if now - t > self._peer_timeout_s]:
+            del self._hints_sent[a]
+        recent = sum(1 for t in self._hints_sent.values() if now - t < 1.0)
+        if addr in self._hints_sent or recent >= HINTS_PER_S or len(self._hints_sent) >= 4 * HINTS_PER_S * 60:
+            return
+        self._hints_sent[addr] = now
+        self.transport.sendto(self._hint().pack(self.codec), addr)
+
+    def _expire(self, now: float) -> None:
+        stale = [a for a, t in self._peers.items() if now - t > self._peer_timeout_s]
+        for a in stale:
+            del self._peers[a]
+
+    @property
+    def peers(self) -> tuple[tuple, ...]:
+        return tuple(self._peers)
 
     def _send_datagram(self, data: bytes) -> None:
         now = time.monotonic()
@@ -156,8 +223,6 @@ class UdpEndpoint(asyncio.DatagramProtocol):
         if self.url.mode == "out":
             self.transport.sendto(datagram)
             return
-        stale = [a for a, t in self._peers.items() if now - t > self._peer_timeout_s]
-        for a in stale:
-            del self._peers[a]
+        self._expire(now)
         for addr in self._peers:
             self.transport.sendto(datagram, addr)
