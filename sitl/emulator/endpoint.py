@@ -23,7 +23,6 @@ from pymavlink.dialects.v20 import ardupilotmega as mav
 from sitl.emulator.codec import make_codec
 from sitl.emulator.lossy import LossyLink
 
-
 #: Peers one ``udpin`` endpoint streams telemetry to: a ground station, a companion
 #: computer, a second GCS and a logger. PX4 streams each MAVLink instance to one remote.
 MAX_PEERS = 4

@@ -30,7 +30,7 @@ ROOT = Path(__file__).resolve().parents[2]
 MEMORY_LIMIT_BYTES = 3 * 2**30
 DEADLINE_S = float(os.environ.get("HOSTILE_DEADLINE_S", "90"))
 #: Any C0 control but \t \n \r, DEL, C1 (as UTF-8: U+0080-U+009F) on the terminal
-RAW_CONTROL = re.compile("[\x00-\x08\x0b\x0c\x0e-\x1f\x7f\x80-\x9f]")
+RAW_CONTROL = re.compile("[\x00-\x08\x0b\x0c\x0e-\x1f\x7f\x80-\x9f\u202e]")
 
 
 @dataclass(frozen=True)

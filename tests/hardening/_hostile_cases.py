@@ -103,7 +103,7 @@ def _reader_cases() -> list[Case]:
     out = []
     specials: list[tuple[str, Callable[[Path, str], Path], str, str]] = [
         ("/dev/zero", lambda t, ext: Path("/dev/zero"), "not a regular file", ""),
-        ("FIFO without writer", lambda t, ext: fifo(t, f"in{ext}"), "not a regular file", f"in"),
+        ("FIFO without writer", lambda t, ext: fifo(t, f"in{ext}"), "not a regular file", "in"),
         ("1 GB file", lambda t, ext: sparse(t, 2**30, f"big{ext}"), "bytes, more than", ""),
         ("directory", lambda t, ext: (t / f"d{ext}").mkdir() or t / f"d{ext}", "is a directory", ""),
         ("missing file", lambda t, ext: t / f"none{ext}", "no such file", ""),
@@ -119,8 +119,7 @@ def _reader_cases() -> list[Case]:
             check = still_fifo(f"in{ext}") if keep else None
             if rname == "export":
                 check = no_file("out.plan")
-            fast = (rname, sname) in {("scenario check", "/dev/zero"), ("import", "FIFO without writer"),
-                                      ("evaluate path", "1 GB file"), ("plan", "FIFO without writer")}
+            fast = (rname, sname) in {("scenario check", "/dev/zero"), ("import", "FIFO without writer")}
             out.append(Case(f"read {sname} as {rname}", make, 2, frag, check, fast))
     return out
 
@@ -129,7 +128,7 @@ def _reader_cases() -> list[Case]:
 def _size_cases() -> list[Case]:
     c = []
     c.append(Case("70,001-item .waypoints: import", lambda t: ["import", str(wpl_file(t, 70_001))], 2,
-                  "65,535", fast=True))
+                  "65,535"))
     c.append(Case("70,001-item .waypoints: evaluate against a scenario",
                   lambda t: ["import", str(wpl_file(t, 70_001)), "--scenario", "env1"], 2, "65,535"))
     c.append(Case("65,535-item .waypoints (home + 65,534): import is fine",
@@ -138,7 +137,7 @@ def _size_cases() -> list[Case]:
                   lambda t: ["upload", str(wpl_file(t, 70_001)), "--connect", "udpout:127.0.0.1:9", "--timeout", "1"],
                   2, "65,535"))
     c.append(Case("100,000 obstacles: scenario check",
-                  lambda t: ["scenario", "check", str(scenario(t, obstacles=100_000))], 2, "obstacles", fast=True))
+                  lambda t: ["scenario", "check", str(scenario(t, obstacles=100_000))], 2, "obstacles"))
     c.append(Case("100,000 obstacles: plan",
                   lambda t: ["plan", str(scenario(t, obstacles=100_000)), "--planner", "fpapf", "--seed", "0"],
                   2, "obstacles"))
@@ -150,7 +149,7 @@ def _size_cases() -> list[Case]:
     for b in ("1e9", "1e7", "1e300"):
         c.append(Case(f"bounds of {b} m: plan fpapf",
                       lambda t, b=b: ["plan", str(scenario(t, bounds=float(b))), "--planner", "fpapf", "--seed", "0"],
-                      2, "", fast=b == "1e9"))
+                      2, ""))
         c.append(Case(f"bounds of {b} m: plan ahapso",
                       lambda t, b=b: ["plan", str(scenario(t, bounds=float(b))), "--planner", "ahapso", "--seed", "0",
                                       "--iters", "2", "--pop", "4"], (0, 1, 2), ""))
@@ -162,7 +161,7 @@ def _size_cases() -> list[Case]:
                         "export": ["export", p, "--format", "plan", "--out", "o.plan"],
                         "plot": ["verify", p, "--controller", "pid", "--plot", "o.png"]}[cmd]
             c.append(Case(f"path of {n:,} waypoints: {cmd}", make, 2, "waypoints",
-                          no_file("o.plan") if cmd == "export" else None, fast=(n, cmd) == (1_000_000, "evaluate")))
+                          no_file("o.plan") if cmd == "export" else None, ))
     c.append(Case("--pop 1000000000", lambda t: ["plan", "map1", "--planner", "ahapso", "--pop", "1000000000"],
                   2, "--pop", fast=True))
     c.append(Case("--pop 1000000000 pso", lambda t: ["plan", "map1", "--planner", "pso", "--pop", "1000000000"],
@@ -170,13 +169,15 @@ def _size_cases() -> list[Case]:
     c.append(Case("--pop 0", lambda t: ["plan", "map1", "--planner", "ahapso", "--pop", "0"], 2, ""))
     c.append(Case("--pop -5", lambda t: ["plan", "map1", "--planner", "ahapso", "--pop", "-5"], 2, ""))
     c.append(Case("--waypoints 100000000", lambda t: ["plan", "map1", "--planner", "ahapso", "--waypoints", "100000000"],
-                  2, "--waypoints", fast=True))
+                  2, "--waypoints"))
     c.append(Case("--waypoints 100000000 fpapf",
                   lambda t: ["plan", "env1", "--planner", "fpapf", "--waypoints", "100000000"], 2, ""))
     c.append(Case("--pop 100000 --waypoints 1000: samples per evaluation",
                   lambda t: ["plan", "map1", "--planner", "ahapso", "--pop", "100000", "--waypoints", "1000"],
                   2, "samples"))
-    c.append(Case("--iters 10**12", lambda t: ["plan", "env1", "--planner", "fpapf", "--iters", str(10**12)], 2, ""))
+    # fpapf stops when it converges: a huge step budget is not a hazard there
+    c.append(Case("--iters 10**12 fpapf", lambda t: ["plan", "env1", "--planner", "fpapf", "--iters", str(10**12),
+                                                     "--seed", "0"], (0, 1), ""))
     c.append(Case("bench terrain --pop 1000000000",
                   lambda t: ["bench", "terrain", "--pop", "1000000000", "--runs", "1", "--executor", "serial"], 2, "--pop"))
     c.append(Case("bench cec2017 --pop 1000000000",
@@ -200,11 +201,11 @@ def _executor_cases() -> list[Case]:
         for w in ("100000", "0", "-1"):
             c.append(Case(f"bench {b} --workers {w}",
                           lambda t, base=base, w=w: [*base, "--executor", "local", "--workers", w], 2, "--workers",
-                          fast=(b, w) in {("terrain", "100000"), ("cec2017", "0")}))
+                          fast=(b, w) == ("cec2017", "0")))
         for sch in ("tcp://127.0.0.1:1", "not a url", "http://127.0.0.1:8786", "tcp://", "tcp://127.0.0.1:99999"):
             c.append(Case(f"bench {b} --scheduler {sch!r}",
                           lambda t, base=base, sch=sch: [*base, "--executor", "dask", "--scheduler", sch], 2,
-                          "--scheduler", fast=(b, sch) in {("terrain", "tcp://127.0.0.1:1"), ("cec2017", "not a url")}))
+                          "--scheduler", fast=(b, sch) == ("cec2017", "not a url")))
     return c
 
 
@@ -223,7 +224,7 @@ def _nesting_cases() -> list[Case]:
             kind = "inline tables" if tables else "arrays"
             c.append(Case(f"TOML {kind} nested {depth} deep: scenario check",
                           lambda t, d=depth, tb=tables: ["scenario", "check", str(deep_toml(t, d, tables=tb))], 2, "",
-                          fast=(depth, tables) == (100_000, False)))
+))
             c.append(Case(f"TOML {kind} nested {depth} deep: sitl --scenario",
                           lambda t, d=depth, tb=tables: ["sitl", "--scenario", str(deep_toml(t, d, tables=tb)),
                                                          "--listen", "udpin:127.0.0.1:0"], 2, "",
@@ -234,8 +235,72 @@ def _nesting_cases() -> list[Case]:
     return c
 
 
+# ----------------------------------------------------------------------------- missions
+def _far_path(tmp: Path, xy: float, z: float = 20.0, name: str = "far.json") -> Path:
+    f = tmp / name
+    f.write_text(json.dumps({"scenario": "env1", "waypoints": [[8, 12, 10], [xy, xy, z], [185, 125, 15]]}))
+    return f
+
+
+def _mission_cases() -> list[Case]:
+    c = []
+    for xy, frag in ((9e8, "from home"), (2e5, "from home"), (1e300, "")):
+        for fmt in ("plan", "waypoints", "kml"):
+            c.append(Case(f"export a waypoint {xy:g} m away as .{fmt}",
+                          lambda t, xy=xy, fmt=fmt: ["export", str(_far_path(t, xy)), "--out", f"o.{fmt}"], 2, frag,
+                          no_file(f"o.{fmt}"), fast=(xy, fmt) == (9e8, "plan")))
+        c.append(Case(f"upload a waypoint {xy:g} m away", lambda t, xy=xy: [
+            "upload", str(_far_path(t, xy)), "--connect", "udpout:127.0.0.1:9", "--timeout", "1"], 2, frag))
+    for z in (7e4, 1e7):
+        c.append(Case(f"export altitude {z:g} m", lambda t, z=z: ["export", str(_far_path(t, 50, z)), "--out", "o.plan"],
+                      2, "", no_file("o.plan")))
+        def mk(t: Path, z=z) -> list[str]:
+            lat, lon, _ = HOME
+            f = t / "alt.waypoints"
+            f.write_text(f"QGC WPL 110\n0\t1\t0\t16\t0\t0\t0\t0\t{lat}\t{lon}\t488\t1\n"
+                         f"1\t0\t3\t16\t0\t0\t0\t0\t{lat}\t{lon}\t{z}\t1\n")
+            return ["import", str(f)]
+        c.append(Case(f"import an item at altitude {z:g} m", mk, 2, "centimetre"))
+    c.append(Case("export a 9,000-waypoint path is fine",
+                  lambda t: ["export", str(path_file(t, 9000)), "--out", "o.waypoints"], (0, 1)))
+    return c
+
+
+# ----------------------------------------------------------------------------- terminal
+PAYLOADS = {"osc52": "\x1b]52;c;ZXZpbA==\x07", "csi": "\x1b[2J\x1b[31m", "c1": "\x9b31m", "dcs": "\x1bP1$r\x1b\\",
+            "bel-cr": "\x07\r", "bidi": "\u202e"}
+
+
+def _toml_escape(s: str) -> str:
+    return "".join(ch if ch.isprintable() and ch not in '"\\' else f"\\u{ord(ch):04x}" for ch in s)
+
+
+def _injection_cases() -> list[Case]:
+    c = []
+    for name, pay in PAYLOADS.items():
+        extra = f'description = "d{_toml_escape(pay)}"\n'
+        def scen(t: Path, pay=pay, extra=extra) -> str:
+            f = scenario(t, extra=extra)
+            f.write_text(f.read_text().replace('name = "h"', f'name = "h{_toml_escape(pay)}"'))
+            return str(f)
+        c.append(Case(f"{name} in a scenario name: scenario check", lambda t, s=scen: ["scenario", "check", s(t)], 0,
+                      fast=name == "osc52"))
+        c.append(Case(f"{name} in a scenario name: scenario show", lambda t, s=scen: ["scenario", "show", s(t)], 0))
+        c.append(Case(f"{name} in a scenario name: plan", lambda t, s=scen: ["plan", s(t), "--planner", "fpapf",
+                                                                             "--seed", "0"], (0, 1)))
+        c.append(Case(f"{name} in a scenario name with an error: scenario check",
+                      lambda t, s=scen: ["scenario", "check", s(t).replace("s.toml", "s.toml"), "/nonexistent" + "x"],
+                      2))
+        def fname(t: Path, pay=pay) -> list[str]:
+            f = wpl_file(t, 2, name=f"m{pay}.waypoints".replace("/", "_"))
+            return ["import", str(f)]
+        c.append(Case(f"{name} in a file name: import", fname, 0))
+    return c
+
+
 def all_cases() -> list[Case]:
-    return [*_reader_cases(), *_size_cases(), *_executor_cases(), *_nesting_cases()]
+    return [*_reader_cases(), *_size_cases(), *_executor_cases(), *_nesting_cases(), *_mission_cases(),
+            *_injection_cases()]
 
 
 CASES: list[Case] = all_cases()

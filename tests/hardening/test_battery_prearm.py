@@ -62,7 +62,7 @@ async def test_arming_at_or_above_the_threshold_and_with_the_check_off_is_accept
         emu, v = await pair(**cfg)
         try:
             await v.action.arm()
-            await wait_for(lambda: v.telemetry.status.armed, 5.0, f"armed with {cfg}")
+            await wait_for(lambda v=v: v.telemetry.status.armed, 5.0, f"armed with {cfg}")
             await v.action.disarm()
         finally:
             await v.close()
