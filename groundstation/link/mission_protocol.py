@@ -166,7 +166,9 @@ class Upload(Transfer):
                     self._finish()
                 return []
             where = (f"at item {self.last_sent} of {self.count}" if self.last_sent >= 0
-                     else "on MISSION_COUNT")
+                     else f"on MISSION_COUNT {self.count}")
+            if msg.type == mavlink.MAV_MISSION_NO_SPACE:
+                where += f" (the vehicle has room for fewer than {self.count} items)"
             return self._fail(mission_ack_error(
                 msg.type, f"vehicle rejected the {type_name(self.mission_type)} upload {where}"))
         return []

@@ -195,6 +195,9 @@ class MissionServer:
             return [self._ack(src, mav.MAV_MISSION_DENIED, mtype, link)]
         if msg.count > self.max_items:
             self._upload = None
+            # as PX4 says why: the ACK code alone does not tell the capacity (50 chars max)
+            self._statustext(mav.MAV_SEVERITY_CRITICAL,
+                             f"Mission rejected: {msg.count} items > capacity {self.max_items}")
             return [self._ack(src, mav.MAV_MISSION_NO_SPACE, mtype, link)]
         if msg.count == 0:
             self._upload = None
