@@ -233,7 +233,12 @@ def run_tasks(tasks: Sequence[Any], fn: Callable[[Any], Any], *, executor: str =
     todo = [t for t in tasks if t.key not in done]
     # connect before the results file is touched: an unreachable scheduler is its own error
     dask = _open_dask(executor, workers, scheduler) if todo and executor != "serial" else None
-    sink = _Sink(path, _jsonable(meta) if meta is not None else None, append=resume)
+    try:
+        sink = _Sink(path, _jsonable(meta) if meta is not None else None, append=resume)
+    except BaseException:
+        if dask is not None:
+            _close_dask(*dask)
+        raise
     if progress is not None:
         progress.start(label, len(tasks), len(done))
     results = dict(done)
@@ -260,10 +265,14 @@ def run_tasks(tasks: Sequence[Any], fn: Callable[[Any], Any], *, executor: str =
             progress.close()
         sink.close()
         if dask is not None:
-            dask[0].close()
-            if dask[1] is not None:
-                dask[1].close()
+            _close_dask(*dask)
     return [results[k] for k in keys]
+
+
+def _close_dask(client: Any, cluster: Any) -> None:
+    client.close()
+    if cluster is not None:
+        cluster.close()
 
 
 def _check_limit(check: Callable[[Any], None], value: Any) -> None:

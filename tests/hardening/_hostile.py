@@ -25,9 +25,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[2]
-#: Address space a case may use: the CLI with numpy, scipy and the planners maps about
-#: 1.2 GB of virtual memory before doing anything.
-MEMORY_LIMIT_BYTES = 3 * 2**30
+#: Address space a case may use (``ulimit -v``): the CLI with numpy, scipy and the
+#: planners maps about 1.2 GB of virtual memory before doing anything; every command
+#: runs within 2 GiB.
+MEMORY_LIMIT_BYTES = 2 * 2**30
 DEADLINE_S = float(os.environ.get("HOSTILE_DEADLINE_S", "90"))
 #: Any C0 control but \t \n \r, DEL, C1 (as UTF-8: U+0080-U+009F) on the terminal
 RAW_CONTROL = re.compile("[\x00-\x08\x0b\x0c\x0e-\x1f\x7f\x80-\x9f\u202e]")

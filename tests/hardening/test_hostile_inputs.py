@@ -1,5 +1,5 @@
 """Hostile inputs of issue 25, round two: every case of ``_hostile_cases`` through the real
-``uavplan`` in a subprocess under an address-space limit (3 GiB) and a deadline, judged
+``uavplan`` in a subprocess under an address-space limit (2 GiB, ``RLIMIT_AS``) and a deadline, judged
 by ``_hostile.judge`` (exit code as documented, never 3; one ``error:`` line naming the
 problem; no traceback; no raw control bytes; files untouched).
 
