@@ -155,8 +155,9 @@ def _run(out: Path, *, seed: int, cases: tuple[DemoCase, ...], budget: dict[str,
         for name, chk in checked:
             row = rep.cases[name]
             log(f"fly     {name}: built-in emulator, speedup {speedup:g} ...")
-            # generous: a flight that takes 4x its estimated time (plus 30 s) has gone wrong
-            timeout = 30.0 + 4.0 * float(row.get("estimate_s") or 600.0) / speedup
+            # generous (a loaded machine slows the emulator): a flight that takes 8x its
+            # estimated time (takeoff and landing included) plus a minute has gone wrong
+            timeout = 60.0 + 8.0 * float(row.get("estimate_s") or 600.0) / speedup
             try:
                 fr = asyncio.run(_fly(chk, speedup=speedup, seed=seed, recorder=recorder,
                                       timeout_s=timeout))
