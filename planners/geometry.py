@@ -68,6 +68,9 @@ MAX_SAMPLES_PER_LEG = 256
 #: this many float64: 128 MB); more points are taken in chunks, so memory per obstacle is
 #: bounded (see ``planners.limits``).
 CLEARANCE_CHUNK_DISTANCES = 8_000_000
+#: Largest interpolation matrix of :func:`_sample` (float64 elements: 32 MB). The swarms'
+#: short paths (12 waypoints x 6 samples per leg: 800 elements) stay far below it.
+INTERP_MATRIX_MAX_ELEMENTS = 4_000_000
 #: Largest penetration (m) a certified segment check may miss.
 SEGMENT_TOL_M = 1e-3
 _MAX_REFINE = 40
@@ -233,7 +236,9 @@ def _sample(values: FloatArray, k: int) -> FloatArray:
     lead, (n, dim) = values.shape[:-2], values.shape[-2:]
     m = (n - 1) * k + 1
     comp = np.ascontiguousarray(np.moveaxis(values, -1, 0))  # (d, ..., n)
-    if np.isfinite(comp).all():
+    # the (n, m) matrix grows with n^2 k: long paths (a recorded flight, an imported
+    # mission) take the leg-by-leg form, whose memory grows with m only
+    if n * m <= INTERP_MATRIX_MAX_ELEMENTS and np.isfinite(comp).all():
         out = (comp.reshape(-1, n) @ _interp_matrix(n, k)).reshape((dim,) + lead + (m,))
     else:
         out = np.empty((dim,) + lead + (m,))

@@ -146,3 +146,25 @@ def test_judge_catches_what_it_should(tmp_path):
     assert judge(c, Outcome(2, "", "Traceback\nerror: frag\n", 0.1), tmp_path)
     assert judge(c, Outcome(2, "\x1b]52;c;x\x07", "error: frag\n", 0.1), tmp_path)
     assert judge(c, Outcome(2, "", "error: other\n", 0.1), tmp_path)
+
+
+def test_metrics_of_a_path_at_the_waypoint_limit_stay_small_in_memory():
+    """``sample_legs``' interpolation matrix grows with n^2: a 10,000-waypoint path asked for
+    90 GiB; now long paths are sampled leg by leg (memory linear in the samples)."""
+    import tracemalloc
+
+    import numpy as np
+
+    from missions.scenarios import load_scenario
+    from planners.metrics import path_metrics
+
+    sc = load_scenario("env1")
+    n = limits.MAX_WAYPOINTS
+    path = np.column_stack([np.linspace(8, 185, n), np.linspace(12, 125, n), np.full(n, 20.0)])
+    tracemalloc.start()
+    try:
+        path_metrics(sc, path)
+        _, peak = tracemalloc.get_traced_memory()
+    finally:
+        tracemalloc.stop()
+    assert peak < 512 * 2**20, f"peak {peak / 2**20:.0f} MiB"
