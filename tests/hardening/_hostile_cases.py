@@ -263,6 +263,10 @@ def _mission_cases() -> list[Case]:
         c.append(Case(f"import an item at altitude {z:g} m", mk, 2, "centimetre"))
     c.append(Case("export a 9,000-waypoint path is fine",
                   lambda t: ["export", str(path_file(t, 9000)), "--out", "o.waypoints"], (0, 1)))
+    c.append(Case("evaluate a 9,000-waypoint path is fine",
+                  lambda t: ["evaluate", "env1", str(path_file(t, 9000))], (0, 1)))
+    c.append(Case("verify a 2,000-waypoint path is fine",
+                  lambda t: ["verify", str(path_file(t, 2000)), "--controller", "pid", "--seed", "0"], (0, 1)))
     return c
 
 
