@@ -215,9 +215,10 @@ class AHAPSOTunedParams(AHAPSOParams):
     Selected by Friedman mean rank over the odd-numbered CEC2017 functions at D = 10,
     10,000 D evaluations, pop 30, 2 runs (a reduced protocol): among bee step one/all x
     chaos paper/symmetric/off it ranked first (2.67; one + chaos off 3.00, the paper's
-    form last, 4.77). The chaotic phase stays the paper's (``chaos="paper"``, which
-    ranked within noise of ``"off"``); the mutation rate, inertia schedule and
-    population were not tuned (the study ran out of time) and keep the paper's values.
+    form last, 4.77, Friedman p = 0.008). A second stage on top of it changed nothing:
+    ``p_m`` 0 (rank 3.33) or 0.3 (4.07), ``inertia="linear"`` (2.67) and pop 50 (2.47)
+    did not beat the paper's ``p_m`` 0.1, exponential inertia and pop 30 (2.47; ties go
+    to the paper's value), so those stay as the paper has them.
     Every other field is as in :class:`AHAPSOParams` (the paper's): w1, inertia, w2, c1,
     c2, p_m, mu, v_max_frac, boundary, chaos, bee_greedy, bee_target, chaos_start,
     chaos_radius, chaos_greedy.
