@@ -194,9 +194,8 @@ def test_atomic_write_rechecks_before_the_rename(tmp_path, monkeypatch):
 
 # ----------------------------------------------------------------------------- commands
 # default run: a sample spread over writers and kinds; slow: the whole matrix
-_FAST = {("plan --out", "devnull"), ("plan --rerun", "fifo"), ("export --out", "socket"),
-         ("import --out", "fifo"), ("download --out", "directory"), ("bench tracking --json", "chardev"),
-         ("bench reliability --json", "fifo"), ("bench cec2017 --runs-file", "fifo")}
+_FAST = {("plan --out", "devnull"), ("export --out", "socket"), ("import --out", "fifo"),
+         ("download --out", "directory"), ("bench cec2017 --runs-file", "fifo")}
 
 
 MATRIX = [pytest.param(name, build, suffix, kind, id=f"{name}-{kind}",
