@@ -19,7 +19,9 @@ iterations of AHAPSO cost about 2.25x the evaluations of 1000 PSO iterations.
 Tuning study (``docs/optimizer-study.md``; equal evaluations, 10,000 D, reduced to 2 runs):
 on the odd CEC2017 functions at D = 10 the bee step on one dimension ranked first of the
 six bee x chaos variants and the paper's form last (Friedman 2.67 vs 4.77, p = 0.008);
-that choice is registered as ``ahapso-tuned`` (:class:`AHAPSOTunedParams`). The paper's
+that choice is registered as ``ahapso-tuned`` (:class:`AHAPSOTunedParams`). On the even
+functions it tied the paper's form (Friedman 1.93 each among AHAPSO/PSO), and on the
+terrain maps neither differs significantly: the gain did not carry over. The paper's
 form is ``ahapso`` with the defaults of :class:`AHAPSOParams`.
 """
 
@@ -219,6 +221,11 @@ class AHAPSOTunedParams(AHAPSOParams):
     ``p_m`` 0 (rank 3.33) or 0.3 (4.07), ``inertia="linear"`` (2.67) and pop 50 (2.47)
     did not beat the paper's ``p_m`` 0.1, exponential inertia and pop 30 (2.47; ties go
     to the paper's value), so those stay as the paper has them.
+
+    Out of sample it is **not** better than the paper's form: on the even-numbered
+    functions (same protocol) both rank 1.93 among AHAPSO/PSO (PSO 2.14), and on map1,
+    map2 and spso (15,050 evaluations, 5 runs) the differences are not significant
+    (rank-sum p 0.75, 0.75, 0.47). It is kept by name so the study can be repeated.
     Every other field is as in :class:`AHAPSOParams` (the paper's): w1, inertia, w2, c1,
     c2, p_m, mu, v_max_frac, boundary, chaos, bee_greedy, bee_target, chaos_start,
     chaos_radius, chaos_greedy.
