@@ -154,12 +154,20 @@ async def command(vehicle: Any, what: str) -> str:
 
 
 # ----------------------------------------------------------------------------- emulator
+#: The built-in emulator re-requests a missing mission item after 1 s, not the protocol's
+#: 250 ms: it runs in the ground station's own process, so a busy moment of the app (a
+#: check, a redraw on a loaded machine) delays the answer without any link being at fault.
+BUILTIN_ITEM_TIMEOUT_S = 1.0
+
+
 def emulator_config(scenario: Scenario | None, mission: Any = None, **overrides: Any) -> Any:
     """The built-in emulator's config: the scenario's world with the vehicle standing on
     the mission's launch point (its home); without a scenario, at the mission's home."""
     from missions.convert import geodetic_to_enu
     from sitl.emulator import EmulatorConfig
     from sitl.emulator.config import config_for_scenario
+
+    overrides.setdefault("item_timeout_s", BUILTIN_ITEM_TIMEOUT_S)
 
     if scenario is None:
         if mission is not None:

@@ -28,6 +28,8 @@ class UavplanApp(App[None]):
 
     CSS_PATH = "app.tcss"
     TITLE = "uavplan"
+    #: seconds a notice stays (Textual's default is 5): long enough to read a refusal's reason
+    NOTIFICATION_TIMEOUT = 10.0
     BINDINGS = [
         Binding("question_mark", "help", "Help"),
         Binding("ctrl+q", "quit_app", "Quit", priority=True),

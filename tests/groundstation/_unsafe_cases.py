@@ -152,4 +152,6 @@ def emulator_config(case: UnsafeCase, *, speedup: float = 10.0, file_index: int 
     sc = load_scenario(case.scenario)
     x, y = case.waypoints[file_index][0][:2]
     dx, dy = case.launch_offset_m
-    return config_for_scenario(sc, launch_xy=(float(x + dx), float(y + dy)), speedup=speedup)
+    # item timeout 1 s as the app's built-in emulator (it shares the test's process)
+    return config_for_scenario(sc, launch_xy=(float(x + dx), float(y + dy)), speedup=speedup,
+                               item_timeout_s=1.0)

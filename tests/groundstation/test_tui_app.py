@@ -96,12 +96,14 @@ async def test_map1_plan_verify_export_upload_fly(tmp_path):
         await wait_until(pilot, lambda: app.session.connected, what="connect")
         assert app.session.emulator is not None and app.session.emulator_scenario == "map1"
         await pilot.press("u")
-        await wait_until(pilot, lambda: any("verified by read-back" in m for m in messages(app)),
-                         what=f"upload (errors: {errors(app)})")
+        await wait_until(pilot, lambda: bool(scr.uploads) or errors(app), timeout_s=90,
+                         what=lambda: f"upload (errors: {errors(app)})")
+        assert not errors(app) and scr.uploads[-1].reports[-1].verified
         assert app.session.mission_total == len(mission.items)
         assert len(app.session.emulator.emulator.missions.items()) == len(mission.items)
         await pilot.press("s")  # the gate passes; the app asks before arming
-        await wait_until(pilot, lambda: isinstance(app.screen, ConfirmScreen), what="arm confirmation")
+        await wait_until(pilot, lambda: isinstance(app.screen, ConfirmScreen) and app.screen.query("#confirm-question"),
+                         what="arm confirmation")
         assert "Arm and start" in str(app.screen.query_one("#confirm-question").render())
         await pilot.press("y")
         await wait_until(pilot, lambda: app.session.status.mission.current >= 3, timeout_s=90,
@@ -327,7 +329,7 @@ async def test_upload_and_fly_on_an_ardupilot_vehicle(tmp_path):
     from sitl.emulator.config import config_for_scenario
 
     sc = opening.load_scenario("map1")
-    emu = EmulatorThread(config_for_scenario(sc, autopilot="ardupilot", speedup=10.0), ["udpin:127.0.0.1:0"],
+    emu = EmulatorThread(config_for_scenario(sc, autopilot="ardupilot", speedup=10.0, item_timeout_s=1.0), ["udpin:127.0.0.1:0"],
                          scenario=sc, rng=np.random.default_rng(0)).start()
     try:
         url = f"udpout:127.0.0.1:{emu.addresses[0][1]}"
@@ -341,15 +343,15 @@ async def test_upload_and_fly_on_an_ardupilot_vehicle(tmp_path):
             await pilot.press("c")
             await wait_until(pilot, lambda: app.session.connected, what="connect")
             await pilot.press("u")
-            await wait_until(pilot, lambda: any("verified by read-back" in m for m in messages(app)) or errors(app),
-                             what="upload")
+            await wait_until(pilot, lambda: bool(scr.uploads) or errors(app), timeout_s=90, what="upload")
             assert not errors(app), errors(app)
             total = app.session.mission_total
             stored = emu.emulator.missions.items()
             assert len(stored) == total + 1  # the vehicle's home at 0, then ours
             assert stored[1].command == mavlink.MAV_CMD_NAV_TAKEOFF
             await pilot.press("s")
-            await wait_until(pilot, lambda: isinstance(app.screen, ConfirmScreen) or errors(app),
+            await wait_until(pilot, lambda: (isinstance(app.screen, ConfirmScreen)
+                                             and app.screen.query("#confirm-question")) or errors(app),
                              what="arm confirmation")
             assert not errors(app), errors(app)
             await pilot.press("y")

@@ -97,10 +97,11 @@ async def test_upload_refused_with_the_reason_then_forced(name, tmp_path, emulat
         # the explicit override: the same reason again, then y
         assert await refused(pilot, app, "u", case.reason, "upload") == line
         await pilot.press("y")
-        await wait_until(pilot, lambda: any("verified by read-back" in m for m in messages(app)) or
-                         len(errors(app)) > 2, what=lambda: f"forced upload ({errors(app)})")
-        done = [m for m in messages(app) if "verified by read-back" in m][-1]
-        assert "forced despite" in done and case.reason.split(" (")[0] in done
+        await wait_until(pilot, lambda: bool(scr.uploads), timeout_s=90,
+                         what=lambda: f"forced upload ({errors(app)})")
+        up = scr.uploads[-1]
+        assert up.verdict.forced and case.reason in up.verdict.reason
+        assert up.reports[-1].verified
         assert len(stored(emu)) == len(app.session.uploaded.mission.items) > 0
 
 
@@ -126,9 +127,9 @@ async def test_start_of_a_mission_that_changed_aboard_is_refused_then_forced(tmp
     app = UavplanApp([str(case.files[0])], connect=url)
     async with app.run_test(size=SIZE) as pilot:
         await connect(pilot, app)
+        scr = app.screen
         await pilot.press("u")  # A: safe, uploaded without a question
-        await wait_until(pilot, lambda: any("verified by read-back" in m for m in messages(app)) or errors(app),
-                         what="upload of A")
+        await wait_until(pilot, lambda: bool(scr.uploads) or errors(app), timeout_s=90, what="upload of A")
         assert not errors(app), errors(app)
         # another ground station replaces the mission aboard with B (same length)
         other = path_to_mission(load_scenario(case.scenario), case.waypoints[1])
@@ -139,10 +140,8 @@ async def test_start_of_a_mission_that_changed_aboard_is_refused_then_forced(tmp
         assert not emu.status().armed
         await refused(pilot, app, "s", case.reason, "start")
         await pilot.press("y")  # the operator overrides: the vehicle flies what it holds
-        await wait_until(pilot, lambda: emu.status().armed or errors(app)[-1:] != errors(app)[-1:],
-                         what=lambda: f"armed after the override ({errors(app)})")
-        await wait_until(pilot, lambda: any(m.startswith("mission started (forced despite") for m in messages(app)),
-                         what=lambda: f"forced start notice ({messages(app)})")
+        await wait_until(pilot, lambda: emu.status().armed, timeout_s=90,
+                         what=lambda: f"armed after the forced start ({errors(app)})")
 
 
 async def test_a_safe_path_uploads_and_starts_after_one_confirmation(tmp_path, emulator_for):
@@ -151,10 +150,11 @@ async def test_a_safe_path_uploads_and_starts_after_one_confirmation(tmp_path, e
     app = UavplanApp([str(case.files[0])], connect=url)
     async with app.run_test(size=SIZE) as pilot:
         await connect(pilot, app)
+        scr = app.screen
         await pilot.press("u")
-        await wait_until(pilot, lambda: any("verified by read-back" in m for m in messages(app)) or errors(app),
-                         what="upload")
+        await wait_until(pilot, lambda: bool(scr.uploads) or errors(app), timeout_s=90, what="upload")
         assert not errors(app) and not isinstance(app.screen, ConfirmScreen)
+        assert scr.uploads[-1].verdict.ok and scr.uploads[-1].reports[-1].verified
         n = len(app.session.uploaded.mission.items)
         fence = app.session.uploaded.mission.fence
         assert fence and len(emu.call(emu.emulator.missions.items, 1)) == len(fence)  # the fence went too

@@ -122,6 +122,7 @@ class ScenarioScreen(Screen):
         self.checks: dict[str, Any] = {}  # label -> pipeline MissionCheck of that very path
         self.unchecked: set[str] = set()  # labels of missions of no known scenario
         self.refusals: list[Any] = []  # every Verdict the gate refused with, in order
+        self.uploads: list[Any] = []  # every pipeline Uploaded (verdict, reports), in order
 
     # -- layout ---------------------------------------------------------------------------
     def compose(self) -> ComposeResult:
@@ -520,6 +521,7 @@ class ScenarioScreen(Screen):
             return
         label = self.active or act.planner
         path = np.asarray(act.path)
+        self.action_tab("vehicle")  # drawn now, while the check runs, not during the transfer
         # an executable verdict of this very path is enough; a refusal by the controllers the
         # operator picked is not the last word (the check flies all three)
         report = self.report if self.report_of == label and self.report.executable else None
@@ -586,12 +588,12 @@ class ScenarioScreen(Screen):
 
     async def _upload(self, label: str, chk: Any, *, force: bool) -> str:
         panel = self.query_one(VehiclePanel)
-        self.action_tab("vehicle")
 
         def progress(phase: str, done: int, total: int) -> None:
             panel.upload_progress(done, total)
 
         up = await self.session.upload(chk, force=force, progress=progress)
+        self.uploads.append(up)
         mission = chk.mission
         self.app.record("log_mission", mission, scenario=self.scenario)  # type: ignore[attr-defined]
         self.item_xy = self._items_local(mission)
