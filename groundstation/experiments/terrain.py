@@ -119,7 +119,7 @@ def mark_against_best(table: dict[str, dict[str, Any]], fitness: dict[str, np.nd
         elif min(fitness[p].size, fitness[best].size) < 5:
             row["vs_best"] = "-"
         else:
-            row["vs_best"] = {"win": "better", "tie": "tie", "loss": "worse"}[compare(fitness[p], fitness[best], alpha)]
+            row["vs_best"] = {"win": "better", "tie": "tie", "loss": "worse"}[compare(fitness[p].tolist(), fitness[best].tolist(), alpha)]
 
 
 def format_table(table: dict[str, dict[str, Any]], planners: list[str]) -> str:
