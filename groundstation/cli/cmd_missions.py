@@ -85,6 +85,7 @@ def export_mission(path_file: Path, *, fmt: str, scenario_ref: str | None,
         op = opening.open_path_file(path_file, scenario=scenario_ref)
         opts = build.BuildOptions(mission=options, simplify_m=simplify, min_clearance_m=min_clearance,
                                   fence=fence, rally=rally)
+        assert op.path is not None  # a path file always holds one
         built = build.build_mission(op.scenario, op.path, opts, fmt=fmt, source=str(path_file))
         text = build.export_text(built, fmt, op.scenario)
     except PipelineError as e:

@@ -61,6 +61,7 @@ def verify_cmd(
     try:
         op = opening.open_path_file(path_file, scenario=scenario)
         sc, waypoints = op.scenario, op.path
+        assert waypoints is not None  # a path file always holds one
         ctrls = controllers_for(controller)
         report = run_verify(sc, waypoints, controllers=ctrls, dt=dt, seed=seed, calm=calm, speed_mps=speed,
                             corner_slowdown=not at_speed, source=str(path_file))

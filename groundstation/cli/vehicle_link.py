@@ -99,6 +99,7 @@ def load_source(path: Path, *, scenario: str | None, seed: int, rally: bool = Fa
                     typer.echo(f"warning: checked against {given.name} (--force) despite: {e}", err=True)
             opts = build.BuildOptions(mission=build.mission_options(frame=frame, end=end, speed_mps=speed),
                                       simplify_m=simplify, fence=fence, rally=rally)
+            assert op.path is not None  # a path file always holds one
             built = build.build_mission(op.scenario, op.path, opts, source=str(path))
             chk = check_mission(built.mission, scenario=op.scenario, path=built.path, rng=make_rng(seed),
                                 source=str(path))
