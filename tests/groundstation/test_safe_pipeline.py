@@ -39,7 +39,11 @@ DEADLINE_S = 20.0
 
 # ----------------------------------------------------------------------------- helpers
 def cli(monkeypatch, capsys, *args: str) -> tuple[int, str, str]:
-    """Run the console entry point in-process: (exit code, stdout, stderr)."""
+    """Run the console entry point in-process: (exit code, stdout, stderr). Commands that
+    reach a vehicle wait up to 30 s for its heartbeat (the default 5 s is tight when a
+    second CPU-bound job shares the two cores)."""
+    if "--connect" in args and "--timeout" not in args:
+        args = (*args, "--timeout", "30")
     monkeypatch.setattr(sys, "argv", ["uavplan", *args])
     with pytest.raises(SystemExit) as e:
         main()
