@@ -26,6 +26,8 @@ from sitl.emulator.lossy import LossyLink
 #: Peers one ``udpin`` endpoint streams telemetry to: a ground station, a companion
 #: computer, a second GCS and a logger. PX4 streams each MAVLink instance to one remote.
 MAX_PEERS = 4
+#: A peer silent this long (three missed 1 Hz HEARTBEATs) gives its slot to a new one.
+IDLE_PEER_S = 3.0
 #: Signed HEARTBEATs per second sent, in all, to sources whose messages failed the
 #: signature check (see ``UdpEndpoint._send_hint``).
 HINTS_PER_S = 2
@@ -182,8 +184,15 @@ class UdpEndpoint(asyncio.DatagramProtocol):
         if addr not in self._peers:
             self._expire(now)
             if len(self._peers) >= self.max_peers:
-                self.refused_peers += 1
-                return
+                # A ground station that reconnects (every `uavplan upload` opens a new
+                # port) must not wait for peer_timeout_s: the quietest peer gives its slot
+                # up once it has missed three 1 Hz heartbeats. A live peer never does, so a
+                # flood cannot push out the ground station that is flying.
+                quiet, t = min(self._peers.items(), key=lambda kv: kv[1])
+                if now - t <= IDLE_PEER_S:
+                    self.refused_peers += 1
+                    return
+                del self._peers[quiet]
         self._peers[addr] = now
 
     def _send_hint(self, now: float) -> None:
