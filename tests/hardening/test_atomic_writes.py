@@ -184,7 +184,10 @@ def test_sigint_during_upload_leaves_old_or_complete_new_mission(tmp_path):
         assert "Traceback" not in err
         from groundstation.link.mission import compare_missions
 
-        time.sleep(2.0)  # the vehicle times the abandoned transfer out itself
+        # the vehicle times the abandoned transfer out itself: wait for that, with a deadline
+        t_end = time.monotonic() + 30
+        while thread.call(lambda: thread.emulator.missions.uploading) and time.monotonic() < t_end:
+            time.sleep(0.05)
         held = list(thread.call(thread.emulator.missions.items))
         assert compare_missions(old, held) is None or compare_missions(new, held) is None
         assert not thread.call(lambda: thread.emulator.missions.uploading)
