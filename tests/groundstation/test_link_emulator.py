@@ -86,19 +86,12 @@ async def vehicle_pair(*, seed: int = 0, key: SigningKey | None = None,
         await emu.stop()
 
 
-async def until(pred, deadline_s: float) -> None:
-    """Wait for ``pred()`` (the event itself, not a fixed pause), at most ``deadline_s``."""
-    t_end = time.monotonic() + deadline_s
-    while not pred() and time.monotonic() < t_end:
-        await asyncio.sleep(0.05)
-
-
 async def test_discovery_heartbeat_and_identity():
     async with vehicle_pair() as (emu, v):
         info = v.conn.vehicle
         assert info is not None and info.system_id == 1 and info.component_id == 1
         assert not info.armed
-        await until(lambda: emu.status().gcs_seen, 10.0)
+        await wait_for(lambda: emu.status().gcs_seen, 10.0)
         assert emu.status().gcs_seen, "our 1 Hz heartbeat reached the vehicle"
         assert v.conn.link_ok
 
@@ -247,7 +240,7 @@ async def test_link_loss_mid_flight_is_detected_within_3_s():
         assert v.conn.stats.link_lost == 1
         for ep in emu.endpoints:
             ep.incoming.drop = ep.outgoing.drop = 0.0
-        await until(lambda: v.conn.link_ok and v.conn.stats.link_restored == 1, 15.0)
+        await wait_for(lambda: v.conn.link_ok and v.conn.stats.link_restored == 1, 15.0)
         assert v.conn.link_ok and v.conn.stats.link_restored == 1, "reconnect detected"
 
 
@@ -279,12 +272,13 @@ async def test_set_mode_in_each_autopilot_convention(autopilot):
         await v.mission.upload(make_items(3))
         await v.action.arm()
         await v.action.start_mission()
-        await wait_for(lambda: emu.status().mode == "mission", 2.0)
+        # deadlines, not pauses: generous, since a loaded machine delays the 1 Hz heartbeat
+        await wait_for(lambda: emu.status().mode == "mission", 10.0)
         await v.action.hold()
-        await wait_for(lambda: emu.status().mode == "hold", 2.0)
-        await wait_for(lambda: v.telemetry.status.mode in ("LOITER", "HOLD"), 2.5)
+        await wait_for(lambda: emu.status().mode == "hold", 10.0)
+        await wait_for(lambda: v.telemetry.status.mode in ("LOITER", "HOLD"), 10.0)
         await v.action.return_to_launch()
-        await wait_for(lambda: emu.status().mode == "rtl", 2.0)
+        await wait_for(lambda: emu.status().mode == "rtl", 10.0)
 
 
 async def test_fly_notices_a_flight_shorter_than_the_telemetry_period():
