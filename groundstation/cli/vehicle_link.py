@@ -121,7 +121,7 @@ def _limits(launch_tolerance: float, endurance: float) -> Any:
         raise UserError(str(e)) from None
 
 
-def _precheck(file: Path, src: Source, force: bool, stage: str) -> None:
+def _precheck(file: Path, src: Source, force: bool) -> None:
     """The mission's own reasons refuse before any vehicle is reached (same words as the
     gate gives later)."""
     from groundstation.pipeline import gate
@@ -203,7 +203,7 @@ def upload_cmd(
     limits = _limits(launch_tolerance, endurance)
     src = load_source(file, scenario=scenario, seed=seed, rally=rally, fence=fence, simplify=simplify,
                       end=end, frame=frame, speed=speed, force=force)
-    _precheck(file, src, force, "upload")
+    _precheck(file, src, force)
 
     async def go() -> Any:
         async with await Vehicle.connect(connect, signing_key=key, timeout_s=timeout) as v:
@@ -374,7 +374,7 @@ def _fly(file: Path, *, connect: str | None, signing_key: str | None, no_verify:
     check_path(rerun)
     key = _key(signing_key)
     src = load_source(file, scenario=scenario, seed=seed, force=force, **build)
-    _precheck(file, src, force, "upload" if upload else "start")
+    _precheck(file, src, force)
     extra: list[Callable[[VehicleStatus], None]] = []
     tty = sys.stderr.isatty()
     total = len(src.mission.items)

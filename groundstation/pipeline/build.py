@@ -100,17 +100,19 @@ def build_mission(scenario: Scenario, path: np.ndarray, options: BuildOptions | 
                                "waypoints_after": res.n_after, "max_deviation_m": res.max_deviation_m,
                                "collision_free": res.collision_free}
     try:
-        n_full = len(path_to_mission(scenario, original, opt.mission).items)
         mission = path_to_mission(scenario, p, opt.mission)
+        # items of the unsimplified path: only built when simplifying changed the path
+        n_full = (len(path_to_mission(scenario, original, opt.mission).items) if p is not original
+                  else len(mission.items))
     except ValueError as e:  # e.g. a waypoint no MISSION_ITEM_INT can carry
         raise PipelineError(f"{where}{e}") from None
     if hit is None:
-        flown_hit = first_collision(scenario, flown_path(scenario, mission))
+        flown = flown_path(scenario, mission)
+        flown_hit = first_collision(scenario, flown)
         if flown_hit is not None:
             leg, q = flown_hit
-            n_flown = len(flown_path(scenario, mission))
             what = ("the takeoff climb" if leg == 0 else
-                    "the landing descent" if leg == n_flown - 2 and opt.mission.end == "land"
+                    "the landing descent" if leg == len(flown) - 2 and opt.mission.end == "land"
                     else f"leg {leg}")
             warnings.append(f"the mission collides on {what} near ({q[0]:.1f}, {q[1]:.1f}, {q[2]:.1f})")
     want_fence = (fmt != "wpl") if opt.fence is None else opt.fence

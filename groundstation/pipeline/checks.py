@@ -259,9 +259,11 @@ def _mission_polyline(mission: Mission) -> np.ndarray:
         g = items_to_amsl(None, mission, nav)
     except ValueError:  # terrain frames without a scenario: no estimate
         return np.zeros((0, 3))
-    pts = geodetic_to_enu(home, g[:, 0], g[:, 1], g[:, 2]) if len(g) else np.zeros((0, 3))
-    ends = [np.zeros((1, 3))]
-    return np.concatenate([ends[0], pts, pts[-1:] * np.array([1, 1, 0])]) if len(pts) else np.zeros((0, 3))
+    if not len(g):
+        return np.zeros((0, 3))
+    pts = geodetic_to_enu(home, g[:, 0], g[:, 1], g[:, 2])
+    # from home on the ground, through the items, down to the ground under the last one
+    return np.concatenate([np.zeros((1, 3)), pts, pts[-1:] * np.array([1.0, 1.0, 0.0])])
 
 
 def check_mission(mission: Mission, *, scenario: Scenario | None, path: np.ndarray | None = None,

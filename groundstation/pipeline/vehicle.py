@@ -318,24 +318,20 @@ class VehicleSession:
         self.uploaded = check
         return up
 
-    async def start_verdict(self, check: MissionCheck | None = None) -> Verdict:
-        """What the gate says to starting the uploaded mission now (no arming)."""
-        from groundstation.pipeline.checks import MissionCheck as _MC
-
-        c = check or self.uploaded
-        v = self._need()
-        if c is None:  # nothing was uploaded from here: what is aboard is unknown
-            from missions.mission import Mission
-
-            c = _MC(mission=Mission(home=(math.nan, math.nan, math.nan)), scenario=None)
-        return await start_verdict(v, c, limits=self.limits)
-
-    async def start(self, *, force: bool = False) -> Verdict:
-        from groundstation.pipeline.checks import MissionCheck as _MC
+    def _to_start(self) -> MissionCheck:
+        """The check of what was uploaded from here; without an upload an empty one, which
+        the gate answers with "no mission aboard" or "not checked and uploaded from here"."""
         from missions.mission import Mission
 
-        c = self.uploaded or _MC(mission=Mission(home=(math.nan, math.nan, math.nan)), scenario=None)
-        return await start(self._need(), c, force=force, limits=self.limits)
+        return self.uploaded or MissionCheck(mission=Mission(home=(math.nan, math.nan, math.nan)),
+                                             scenario=None)
+
+    async def start_verdict(self) -> Verdict:
+        """What the gate says to starting the uploaded mission now (no arming)."""
+        return await start_verdict(self._need(), self._to_start(), limits=self.limits)
+
+    async def start(self, *, force: bool = False) -> Verdict:
+        return await start(self._need(), self._to_start(), force=force, limits=self.limits)
 
     async def command(self, what: str) -> str:
         return await command(self._need(), what)
