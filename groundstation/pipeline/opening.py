@@ -271,11 +271,6 @@ def catalogue(files: list[str] | tuple[str, ...] = ()) -> list[Entry]:
     return out
 
 
-def _distance_m(a: tuple[float, float], b: tuple[float, float]) -> float:
-    lat = math.radians((a[0] + b[0]) / 2)
-    return 6371e3 * math.hypot(math.radians(a[0] - b[0]), math.radians(a[1] - b[1]) * math.cos(lat))
-
-
 def nearest_scenario(mission: Any, within_m: float = NEAREST_SCENARIO_M) -> Scenario | None:
     """The bundled scenario a mission belongs to: among those whose home is within
     ``within_m`` of the mission's, the smallest whose bounds hold every waypoint
@@ -283,6 +278,7 @@ def nearest_scenario(mission: Any, within_m: float = NEAREST_SCENARIO_M) -> Scen
     import tomllib
     from importlib import resources
 
+    from groundstation.pipeline.checks import horizontal_distance_m
     from missions.convert import geodetic_to_enu
     from missions.scenarios import DATA, scenario_names
 
@@ -294,7 +290,8 @@ def nearest_scenario(mission: Any, within_m: float = NEAREST_SCENARIO_M) -> Scen
         except (OSError, tomllib.TOMLDecodeError):
             continue
         if isinstance(h, dict) and "lat" in h and "lon" in h:
-            d = _distance_m((mission.home[0], mission.home[1]), (float(h["lat"]), float(h["lon"])))
+            d = horizontal_distance_m((mission.home[0], mission.home[1]),
+                                      (float(h["lat"]), float(h["lon"]), float(mission.home[2])))
             if d <= within_m:
                 near.append((d, name))
     if not near:
