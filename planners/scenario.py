@@ -93,6 +93,63 @@ class MovingObstacle:
     phase_z: float = 0.0
 
 
+Ring = tuple[tuple[float, float], ...]
+
+
+def _ring_area_perimeter(ring: Ring) -> tuple[float, float]:
+    xy = np.asarray(ring, dtype=float).reshape(-1, 2)
+    nxt = np.roll(xy, -1, axis=0)
+    area = 0.5 * abs(float(np.sum(xy[:, 0] * nxt[:, 1] - nxt[:, 0] * xy[:, 1])))
+    return area, float(np.linalg.norm(nxt - xy, axis=1).sum())
+
+
+@dataclass(frozen=True, kw_only=True)
+class Prism:
+    """Vertical solid prism over a polygon: ``{(x, y) in footprint, zmin <= z <= zmax}``.
+
+    A building footprint with a height (``zmin = 0``) or a height range (an overhang, a
+    bridge deck). ``vertices`` is the exterior ring (not closed: the first vertex is not
+    repeated), ``holes`` the interior rings (a courtyard). Geometry lives in
+    ``planners.prisms``.
+    """
+
+    vertices: Ring
+    zmax: float
+    zmin: float = 0.0
+    holes: tuple[Ring, ...] = ()
+    name: str = ""
+
+    @property
+    def feature_m(self) -> float:
+        """Size that sampling must resolve: ``2 area / perimeter`` (the inradius of a
+        regular polygon, half the width of a long narrow one)."""
+        area, perim = _ring_area_perimeter(self.vertices)
+        for h in self.holes:
+            area -= _ring_area_perimeter(h)[0]
+        return 2.0 * area / perim if perim > 0 else 0.0
+
+
+@dataclass(frozen=True, kw_only=True)
+class NoFlyZone:
+    """A no-fly zone: a 2-D polygon with an altitude band ``zmin <= z <= zmax``.
+
+    Unbounded by default (from below the ground to any height). Geometrically it is a
+    prism and every query treats it as one (``planners.prisms``); it differs in what it
+    means (airspace, not a solid) and so in how messages name it.
+    """
+
+    vertices: Ring
+    zmin: float = -math.inf
+    zmax: float = math.inf
+    holes: tuple[Ring, ...] = ()
+    name: str = ""
+
+    @property
+    def feature_m(self) -> float:
+        area, perim = _ring_area_perimeter(self.vertices)
+        return 2.0 * area / perim if perim > 0 else 0.0
+
+
 @dataclass(frozen=True, kw_only=True)
 class AltitudeBand:
     """Altitude band [min, max] of the paper's f3.
@@ -207,6 +264,8 @@ class Scenario:
     obstacles: tuple[Cylinder, ...] = ()
     radars: tuple[Radar, ...] = ()
     moving_obstacles: tuple[MovingObstacle, ...] = ()
+    prisms: tuple[Prism, ...] = ()
+    no_fly_zones: tuple[NoFlyZone, ...] = ()
     altitude: AltitudeBand | None = None
     cost: CostParams = field(default_factory=CostParams)
     vehicle: VehicleLimits = field(default_factory=VehicleLimits)
@@ -276,11 +335,12 @@ class Scenario:
         sizes += [o.radius for o in self.obstacles]
         sizes += [r.radius for r in self.radars]
         sizes += [m.radius for m in self.moving_obstacles]
+        sizes += [z.feature_m for z in (*self.prisms, *self.no_fly_zones) if z.feature_m > 0]
         return float(min(sizes))
 
 
 __all__ = [
     "AltitudeBand", "Bounds", "CostParams", "Cylinder", "GridTerrain", "Home",
-    "MovingObstacle", "PAPER_WEIGHTS", "Peak", "PeakTerrain", "Radar", "RasterTerrain", "Scenario",
+    "MovingObstacle", "NoFlyZone", "PAPER_WEIGHTS", "Peak", "PeakTerrain", "Prism", "Radar", "RasterTerrain", "Scenario",
     "VehicleLimits",
 ]
