@@ -32,6 +32,7 @@ from planners.scenario import (
     MovingObstacle,
     Radar,
     Scenario,
+    TimedZone,
     VehicleLimits,
 )
 from planners.terrain import GridTerrain, Peak, PeakTerrain, RasterTerrain
@@ -129,7 +130,7 @@ def _dataclass_from(ctx: _Ctx, cls: type, t: Mapping[str, Any], key: str) -> Any
 
 # --------------------------------------------------------------------------- parsing
 _TOP = {"name", "kind", "description", "bounds", "start", "goal", "home", "terrain", "obstacles",
-        "radars", "moving_obstacles", "altitude", "cost", "vehicle"}
+        "radars", "moving_obstacles", "timed_zones", "altitude", "cost", "vehicle"}
 
 
 def scenario_from_dict(d: Mapping[str, Any], *, source: str = "",
@@ -173,7 +174,7 @@ def scenario_from_dict(d: Mapping[str, Any], *, source: str = "",
     if home is None:
         raise ctx.err("home", "missing (only a DEM scenario may leave it out: its raster's centre is used)")
 
-    n_obstacles = sum(len(d[k]) for k in ("obstacles", "radars", "moving_obstacles")
+    n_obstacles = sum(len(d[k]) for k in ("obstacles", "radars", "moving_obstacles", "timed_zones")
                       if isinstance(d.get(k), list))
     if n_obstacles > limits.MAX_OBSTACLES:  # before building any of them
         raise ctx.err("obstacles", f"{n_obstacles:,} obstacles, radars and moving obstacles, more than "
@@ -210,6 +211,8 @@ def scenario_from_dict(d: Mapping[str, Any], *, source: str = "",
                                               positive=True)
         moving.append(MovingObstacle(**kw))
 
+    zones = _timed_zones(ctx, d.get("timed_zones", []))
+
     altitude = None
     if "altitude" in d:
         a = ctx.table(d["altitude"], "altitude")
@@ -231,11 +234,44 @@ def scenario_from_dict(d: Mapping[str, Any], *, source: str = "",
         goal=ctx.vec(d["goal"], "goal", 3),  # type: ignore[arg-type]
         home=home, description=ctx.string(d.get("description", ""), "description"),
         terrain=terrain, obstacles=tuple(obstacles), radars=tuple(radars),
-        moving_obstacles=tuple(moving), altitude=altitude, cost=cost, vehicle=vehicle,
+        moving_obstacles=tuple(moving), timed_zones=zones, altitude=altitude, cost=cost, vehicle=vehicle,
         source=source or None,
     )
     _check_endpoints(ctx, sc)
     return sc
+
+
+def _timed_zones(ctx: _Ctx, v: Any) -> tuple[TimedZone, ...]:
+    """``timed_zones = [{ kind = "radar", center = [x, y, z], radius = r, appear_s = t }, ...]``
+    (cylinders: ``center = [x, y]`` or ``[x, y, 0]`` and ``height``; ``disappear_s``
+    optional, default never)."""
+    out = []
+    for i, z in enumerate(ctx.items(v, "timed_zones")):
+        k = f"timed_zones[{i}]"
+        ctx.keys(z, k, {"kind", "center", "radius", "height", "appear_s", "disappear_s"},
+                 {"kind", "center", "radius"})
+        kind = ctx.string(z["kind"], f"{k}.kind")
+        if kind not in ("cylinder", "radar"):
+            raise ctx.err(f"{k}.kind", f"must be 'cylinder' or 'radar', got {kind!r}")
+        c = z["center"]
+        n = 2 if kind == "cylinder" and isinstance(c, list) and len(c) == 2 else 3
+        center = ctx.vec(c, f"{k}.center", n) + ((0.0,) if n == 2 else ())
+        kw: dict[str, Any] = {"kind": kind, "center": center,
+                              "radius": ctx.num(z["radius"], f"{k}.radius", positive=True)}
+        if kind == "cylinder":
+            if "height" not in z:
+                raise ctx.err(f"{k}.height", "missing (a cylinder needs its height)")
+            kw["height"] = ctx.num(z["height"], f"{k}.height", positive=True)
+        elif "height" in z:
+            raise ctx.err(f"{k}.height", "a radar has no height (its sphere is centre and radius)")
+        for f in ("appear_s", "disappear_s"):
+            if f in z:
+                kw[f] = ctx.num(z[f], f"{k}.{f}", nonneg=True)
+        try:
+            out.append(TimedZone(**kw))
+        except ValueError as e:
+            raise ctx.err(k, str(e)) from None
+    return tuple(out)
 
 
 def _terrain(ctx: _Ctx, t: Mapping[str, Any], base_dir: Path | None,
@@ -377,6 +413,8 @@ def scenario_to_dict(sc: Scenario) -> dict[str, Any]:
         d["moving_obstacles"] = [
             {k: (list(v) if isinstance(v, tuple) else v) for k, v in dataclasses.asdict(m).items()}
             for m in sc.moving_obstacles]
+    if sc.timed_zones:
+        d["timed_zones"] = [_zone_dict(z) for z in sc.timed_zones]
     if sc.altitude is not None:
         d["altitude"] = {"min": sc.altitude.min, "max": sc.altitude.max}
         if sc.altitude.above_ground:
@@ -384,6 +422,16 @@ def scenario_to_dict(sc: Scenario) -> dict[str, Any]:
     d["cost"] = {k: (list(v) if isinstance(v, tuple) else v)
                  for k, v in dataclasses.asdict(sc.cost).items()}
     d["vehicle"] = dataclasses.asdict(sc.vehicle)
+    return d
+
+
+def _zone_dict(z: TimedZone) -> dict[str, Any]:
+    d: dict[str, Any] = {"kind": z.kind, "center": list(z.center), "radius": z.radius}
+    if z.kind == "cylinder":
+        d["height"] = z.height
+    d["appear_s"] = z.appear_s
+    if math.isfinite(z.disappear_s):
+        d["disappear_s"] = z.disappear_s
     return d
 
 

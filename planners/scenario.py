@@ -9,7 +9,7 @@ this dataclass. Vectorized geometric queries on a scenario live in
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from functools import cached_property
 
 import numpy as np
@@ -91,6 +91,47 @@ class MovingObstacle:
     vertical_amplitude: float = 0.0
     vertical_period_s: float = 20.0
     phase_z: float = 0.0
+
+
+@dataclass(frozen=True, kw_only=True)
+class TimedZone:
+    """A threat the world has only between ``appear_s`` and ``disappear_s`` (issue 21).
+
+    ``kind`` ``"cylinder"`` is a no-fly cylinder from the ground to ``height`` around
+    ``center[:2]`` (``center[2]`` unused); ``"radar"`` a detection sphere of ``radius``
+    around ``center``. Times are seconds since the vehicle first arms (the emulator's
+    flight clock). Planners never read these: the ground station learns of a zone only
+    when the emulator announces it (``sitl.emulator.world``); :meth:`Scenario.with_zones`
+    makes the static scenario an oracle or a replanner sees.
+    """
+
+    kind: str  # "cylinder" | "radar"
+    center: tuple[float, float, float]
+    radius: float
+    height: float = 0.0
+    appear_s: float = 0.0
+    disappear_s: float = math.inf
+
+    def __post_init__(self) -> None:
+        if self.kind not in ("cylinder", "radar"):
+            raise ValueError(f"kind must be 'cylinder' or 'radar', got {self.kind!r}")
+        if not (math.isfinite(self.radius) and self.radius > 0):
+            raise ValueError("radius must be > 0")
+        if self.kind == "cylinder" and not (math.isfinite(self.height) and self.height > 0):
+            raise ValueError("a cylinder's height must be > 0")
+        if not (math.isfinite(self.appear_s) and self.appear_s >= 0):
+            raise ValueError("appear_s must be >= 0")
+        if not self.disappear_s > self.appear_s:
+            raise ValueError("disappear_s must be after appear_s")
+
+    def active(self, t: float) -> bool:
+        return self.appear_s <= t < self.disappear_s
+
+    def as_cylinder(self) -> Cylinder:
+        return Cylinder(center=(self.center[0], self.center[1]), radius=self.radius, height=self.height)
+
+    def as_radar(self) -> Radar:
+        return Radar(center=self.center, radius=self.radius)
 
 
 Ring = tuple[tuple[float, float], ...]
@@ -264,6 +305,7 @@ class Scenario:
     obstacles: tuple[Cylinder, ...] = ()
     radars: tuple[Radar, ...] = ()
     moving_obstacles: tuple[MovingObstacle, ...] = ()
+    timed_zones: tuple[TimedZone, ...] = ()  # the world's future: planners ignore them
     prisms: tuple[Prism, ...] = ()
     no_fly_zones: tuple[NoFlyZone, ...] = ()
     altitude: AltitudeBand | None = None
@@ -320,6 +362,16 @@ class Scenario:
     def moving_radii(self) -> FloatArray:
         return np.array([m.radius for m in self.moving_obstacles], dtype=float)
 
+    def with_zones(self, zones: tuple[TimedZone, ...] | None = None, *,
+                   moving: bool = True) -> Scenario:
+        """This scenario with ``zones`` (default: every timed zone) as static cylinders
+        and radars, no timed zones left, and (``moving=False``) no moving obstacles."""
+        zs = self.timed_zones if zones is None else zones
+        return replace(
+            self, obstacles=self.obstacles + tuple(z.as_cylinder() for z in zs if z.kind == "cylinder"),
+            radars=self.radars + tuple(z.as_radar() for z in zs if z.kind == "radar"),
+            timed_zones=(), moving_obstacles=self.moving_obstacles if moving else ())
+
     def terrain_height(self, x: ArrayLike, y: ArrayLike) -> FloatArray:
         """Ground height at (x, y); flat ground z = 0 when there is no terrain."""
         if self.terrain is None:
@@ -342,5 +394,5 @@ class Scenario:
 __all__ = [
     "AltitudeBand", "Bounds", "CostParams", "Cylinder", "GridTerrain", "Home",
     "MovingObstacle", "NoFlyZone", "PAPER_WEIGHTS", "Peak", "PeakTerrain", "Prism", "Radar", "RasterTerrain", "Scenario",
-    "VehicleLimits",
+    "TimedZone", "VehicleLimits",
 ]
