@@ -133,11 +133,23 @@ async def fly(vehicle: Any, check: MissionCheck, *, force: bool = False, limits:
     return replace(rep, upload=sent)
 
 
-COMMANDS = ("rtl", "land", "hold", "resume")
+COMMANDS = ("rtl", "land", "hold", "resume", "jump")
 
 
-async def command(vehicle: Any, what: str) -> str:
-    """An in-flight command; returns what the vehicle does now (for a notice)."""
+async def command(vehicle: Any, what: str, seq: int | None = None) -> str:
+    """An in-flight command; returns what the vehicle does now (for a notice).
+
+    ``hold`` pauses the mission where the vehicle is (the hold/loiter mode, as QGC's
+    Pause), ``resume`` continues it from the current item (the mission mode), ``jump``
+    makes item ``seq`` (the operator's index) current with MAV_CMD_DO_SET_MISSION_CURRENT.
+    """
+    if what == "jump":
+        from pymavlink.dialects.v20 import common as mavlink
+
+        if seq is None or seq < 0:
+            raise ValueError("jump needs a mission item index >= 0")
+        await vehicle.action.long(mavlink.MAV_CMD_DO_SET_MISSION_CURRENT, seq + vehicle.conn.mission_seq_offset)
+        return f"mission item {seq} is current"
     if what == "rtl":
         await vehicle.action.return_to_launch()
         return "returning to launch"
@@ -220,6 +232,9 @@ class VehicleSession:
         self.scenario: Scenario | None = None
         self.uploaded: MissionCheck | None = None  # what the last upload sent
         self._listeners: list[Callable[[Any], None]] = []
+        #: the console's state model (groundstation.console_state), fed every message of the link
+        self.console: Any = None
+        self._console_feed: Any = None
 
     # -- state ------------------------------------------------------------------------
     @property
@@ -274,7 +289,16 @@ class VehicleSession:
             raise
         for fn in self._listeners:
             self.vehicle.telemetry.add_listener(fn)
+        self._start_console(scenario)
         return self.url
+
+    def _start_console(self, scenario: Scenario) -> None:
+        from groundstation.console_state import ConsoleState
+
+        conn = self.vehicle.conn
+        self.console = ConsoleState(scenario, seq_offset=conn.mission_seq_offset)
+        self._console_feed = conn.handler(self.console.feed)
+        self._console_feed.__enter__()
 
     def _start_emulator(self, scenario: Scenario) -> None:
         from sitl.emulator import EmulatorThread
@@ -292,6 +316,11 @@ class VehicleSession:
 
     async def close(self) -> None:
         v, self.vehicle = self.vehicle, None
+        if self._console_feed is not None:
+            self._console_feed.__exit__(None, None, None)
+            self._console_feed = None
+        if self.console is not None:
+            self.console.connected = False
         if v is not None:
             await v.close()
         self._stop_emulator()
@@ -316,6 +345,8 @@ class VehicleSession:
                      progress: Progress | None = None) -> Uploaded:
         up = await upload(self._need(), check, force=force, limits=self.limits, progress=progress)
         self.uploaded = check
+        if self.console is not None:
+            self.console.set_mission(check.mission)
         return up
 
     def _to_start(self) -> MissionCheck:
@@ -333,5 +364,5 @@ class VehicleSession:
     async def start(self, *, force: bool = False) -> Verdict:
         return await start(self._need(), self._to_start(), force=force, limits=self.limits)
 
-    async def command(self, what: str) -> str:
-        return await command(self._need(), what)
+    async def command(self, what: str, seq: int | None = None) -> str:
+        return await command(self._need(), what, seq)
