@@ -27,6 +27,7 @@ from sitl.emulator.mission import MissionServer, Outgoing
 from sitl.emulator.modes import decode_custom_mode
 from sitl.emulator.params import ParamServer
 from sitl.emulator.telemetry import TelemetryBuilder, TelemetryScheduler
+from sitl.emulator.world import World, WorldParams
 
 #: Fixed simulation step (the controller is designed for one sample time).
 SIM_STEP_S = 0.02
@@ -52,6 +53,9 @@ class EmulatorStatus:
     received: int
     rejected: int
     addresses: tuple[str, ...]
+    collisions: int = 0  # the world's count (sitl.emulator.world): solids touched
+    violations: int = 0  # clearance below the world's clearance_m, or inside a radar
+    world_s: float = 0.0  # the world's clock: simulated seconds since first armed
 
     def line(self) -> str:
         e, n, u = self.position_enu
@@ -86,7 +90,7 @@ class Emulator:
     def __init__(self, config: EmulatorConfig | None = None,
                  endpoints: Sequence[str] = ("udpout:127.0.0.1:14550",), *,
                  rng: np.random.Generator | None = None, scenario: Scenario | None = None,
-                 model: FlightModel | None = None) -> None:
+                 model: FlightModel | None = None, world: WorldParams | None = None) -> None:
         self.config = config or EmulatorConfig()
         if not endpoints:
             raise EndpointError("at least one endpoint is needed")
@@ -99,6 +103,8 @@ class Emulator:
                                       home_item=self._home_item if cfg.autopilot == "ardupilot" else None)
         terrain = scenario.terrain_height if scenario is not None and scenario.terrain else None
         self.vehicle = Vehicle(cfg, self.missions, model=model, terrain_height=terrain)
+        #: the scenario's truth: moving obstacles, timed zones, collisions (issue 21)
+        self.world = World(scenario, self.vehicle.datum, world) if scenario is not None else None
         self.scheduler = TelemetryScheduler()
         self.telemetry = TelemetryBuilder(cfg, self.vehicle)
         self.commands = CommandHandler(sysid=cfg.sysid, compid=cfg.compid,
@@ -182,7 +188,10 @@ class Emulator:
             received=sum(ep.received for ep in self.endpoints),
             rejected=sum(ep.rejected for ep in self.endpoints),
             addresses=tuple(f"udp{ep.url.mode}:{h}:{p}" for ep, (h, p)
-                            in zip(self.endpoints, self.addresses, strict=True)))
+                            in zip(self.endpoints, self.addresses, strict=True)),
+            collisions=self.world.collisions if self.world else 0,
+            violations=self.world.violations if self.world else 0,
+            world_s=self.world.t if self.world else 0.0)
 
     def _close_endpoints(self) -> None:
         for ep in self.endpoints:
@@ -202,8 +211,11 @@ class Emulator:
     def _tick(self, now: float, wall_dt: float) -> None:
         # fixed steps; a stalled loop (suspended process) does not replay the lost time
         self._sim_debt += min(wall_dt, 0.5) * self.config.speedup
+        v, world = self.vehicle, self.world
         while self._sim_debt >= SIM_STEP_S:
-            self.vehicle.step(SIM_STEP_S)
+            v.step(SIM_STEP_S)
+            if world is not None:
+                world.step(SIM_STEP_S, v.pos, armed=v.armed, height_m=v.height_m)
             self._sim_debt -= SIM_STEP_S
         self._check_gcs(now)
         self._dispatch(self.missions.poll(now))
@@ -212,6 +224,9 @@ class Emulator:
         self._send_events()
         for msg_id in self.scheduler.due(now):
             self._broadcast(self.telemetry.build(msg_id))
+        if world is not None:
+            for msg in world.due(now):
+                self._broadcast(msg)
 
     def _check_gcs(self, now: float) -> None:
         if self._last_gcs is None:
