@@ -23,7 +23,8 @@ Choices where the paper is silent or loose:
   ``arctan`` of the ratio loses the sign of the dot product: a U-turn would read as 0).
   Climb angles are ``arctan2(dZ, horizontal distance)``. Zero-length legs give angle 0.
 * f2's clearance is the collision clearance of ``planners.geometry``: height above the
-  ground (flat ``z = 0`` without terrain), distance to the solid cylinders and, at the
+  ground (flat ``z = 0`` without terrain), distance to the solid cylinders, prisms and
+  no-fly zones (searched only within the ground clearance, which bounds the minimum) and, at the
   time the vehicle gets there flying at cruise speed, to the moving obstacles.
 * f2 skips the path's first and last point: they are the scenario's fixed start and
   goal (no optimizer can move them, so they only add a constant), and ground-level
@@ -49,7 +50,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from planners import geometry
+from planners import geometry, prisms
 from planners.scenario import CostParams, Scenario
 
 FloatArray = NDArray[np.float64]
@@ -119,6 +120,9 @@ def collision_cost(scenario: Scenario, points: FloatArray, times: FloatArray | N
     clear = geometry.terrain_clearance(scenario, inner)
     if scenario.obstacles:
         clear = np.minimum(clear, geometry.cylinder_clearance(scenario, inner))
+    if scenario.prisms or scenario.no_fly_zones:
+        # only solids nearer than the clearance so far can lower it (planners.prisms)
+        clear = np.minimum(clear, prisms.prism_clearance(scenario, inner, reach=clear))
     if times is not None and scenario.moving_obstacles:
         clear = np.minimum(clear, geometry.moving_clearance(scenario, inner, times[..., 1:-1]))
     with np.errstate(divide="ignore"):

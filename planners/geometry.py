@@ -23,6 +23,10 @@ radars
 moving obstacles
     Signed distance ``|p - c(t)| - r`` to the nearest moving sphere at time ``t``
     (negative inside; collision: ``<= 0``).
+prisms and no-fly zones
+    Euclidean distance to the nearest polygon solid ``{xy in polygon, zmin <= z <=
+    zmax}`` (``planners.prisms``), 0 inside or on it (collision: ``<= 0``); segments
+    are tested exactly (slab interval, then a GEOS segment/polygon predicate).
 
 Sampling rule (:func:`sample_legs`): every leg of a path is sampled with the same count
 ``k = ceil(diagonal / spacing)`` of evenly spaced points (``diagonal`` of the scenario
@@ -54,6 +58,7 @@ import math
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from planners import prisms
 from planners.scenario import Scenario
 from planners.terrain import GridTerrain, PeakTerrain, RasterTerrain
 
@@ -187,6 +192,8 @@ def obstacle_clearance(scenario: Scenario, points: ArrayLike, times: ArrayLike |
     """
     p = _points(points)
     c = cylinder_clearance(scenario, p)
+    if scenario.prisms or scenario.no_fly_zones:
+        c = np.minimum(c, prisms.prism_clearance(scenario, p, reach=c))
     if ground or (ground is None and scenario.terrain is not None):
         c = np.minimum(c, terrain_clearance(scenario, p))
     if times is not None:
@@ -488,6 +495,10 @@ def _segment_hits(scenario: Scenario, a: FloatArray, b: FloatArray, ta: FloatArr
                   tb: FloatArray | None, tol: float) -> tuple[BoolArray, FloatArray]:
     """(hit (s,), first hit parameter t in [0, 1] or inf (s,)) for flat segment arrays."""
     hit, t_hit = _cylinder_hits(a, b, scenario)
+    if scenario.prisms or scenario.no_fly_zones:
+        ph, pt, _ = prisms.segments_hit_prisms(scenario, a, b)
+        hit = hit | ph
+        t_hit = np.minimum(t_hit, pt)
     k = samples_per_leg(scenario)
     n_seg = a.shape[0]
     if scenario.terrain is None:
@@ -519,7 +530,8 @@ def segments_clear(scenario: Scenario, a: ArrayLike, b: ArrayLike,
                    *, tol: float = SEGMENT_TOL_M) -> BoolArray:
     """Whether each straight segment ``a -> b`` (..., 3) is collision-free: bool (...).
 
-    Checks the ground (strictly below is a collision), the solid cylinders (exactly) and,
+    Checks the ground (strictly below is a collision), the solid cylinders, prisms and
+    no-fly zones (exactly) and,
     when ``times_a``/``times_b`` (...) are given, the moving obstacles with time
     interpolated linearly along the segment. Radars are not solids and are ignored.
     A collision that penetrates less than ``tol`` metres into terrain or a moving

@@ -387,7 +387,8 @@ class Scenario:
         sizes += [o.radius for o in self.obstacles]
         sizes += [r.radius for r in self.radars]
         sizes += [m.radius for m in self.moving_obstacles]
-        sizes += [z.feature_m for z in (*self.prisms, *self.no_fly_zones) if z.feature_m > 0]
+        sizes += [z.feature_m for z in self.prisms if z.feature_m > 0]
+        sizes += [z.feature_m for z in self.no_fly_zones if z.feature_m > 0]
         return float(min(sizes))
 
 
