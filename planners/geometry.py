@@ -41,6 +41,12 @@ per swarm; the cap does not bind on map1/map2 (k = 55) or Env 1-4 (k <= 150), an
 does not weaken :func:`segments_clear`, whose certificate refines wherever the samples
 are too sparse (only DEM nodata/outside walls then rely on the coarser samples).
 
+Large fields (``planners.spatial.INDEX_MIN_CYLINDERS`` cylinders or more): cylinder
+clearance and the exact segment tests ask a k-d tree over the cylinder centres
+(``planners.spatial``) for the candidates near each point or segment instead of measuring
+every cylinder; the answers are the same (tested against brute force), the cost follows
+the obstacles near the query. The paper's worlds (8-12 cylinders) keep brute force.
+
 Whole-segment checks (:func:`segments_clear`) do not rely on sampling alone: cylinders
 are tested exactly (segment against solid cylinder, closed form), and so is flat ground
 (a straight segment stays above ``z = 0`` iff both ends do); terrain and moving
@@ -58,7 +64,7 @@ import math
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from planners import prisms
+from planners import prisms, spatial
 from planners.scenario import Scenario
 from planners.terrain import GridTerrain, PeakTerrain, RasterTerrain
 
@@ -115,6 +121,9 @@ def cylinder_clearance(scenario: Scenario, points: ArrayLike) -> FloatArray:
     centers, radii, heights = scenario.cylinder_arrays
     if radii.size == 0:
         return np.full(p.shape[:-1], np.inf)
+    index = spatial.cylinder_index(scenario)
+    if index is not None and spatial.all_finite(p):
+        return index.clearance(p)  # large fields: the k nearest centres, certified exact
     n_points = int(np.prod(p.shape[:-1], dtype=np.int64))
     if n_points * radii.size > CLEARANCE_CHUNK_DISTANCES and n_points > 1:
         # many points x many cylinders: in chunks of points, so that the temporaries stay
@@ -401,6 +410,24 @@ def _cylinder_hits(a: FloatArray, b: FloatArray, scenario: Scenario) -> tuple[Bo
     shape = a.shape[:-1]
     if radii.size == 0:
         return np.zeros(shape, dtype=bool), np.full(shape, np.inf)
+    index = spatial.cylinder_index(scenario)
+    if index is not None and a.ndim == 2 and spatial.all_finite(a) and spatial.all_finite(b):
+        # large fields: the exact test on the (segment, cylinder) pairs that can meet only
+        seg, cyl = index.segment_pairs(a, b)
+        hit_p, t_p = _cylinder_hit_params(a[seg], b[seg], centers[cyl][:, None], radii[cyl][:, None],
+                                          heights[cyl][:, None])
+        hit = np.zeros(shape, dtype=bool)
+        hit[seg[hit_p]] = True
+        t_hit = np.full(shape, np.inf)
+        np.minimum.at(t_hit, seg, t_p)
+        return hit, t_hit
+    return _cylinder_hit_params(a, b, centers, radii, heights)
+
+
+def _cylinder_hit_params(a: FloatArray, b: FloatArray, centers: FloatArray, radii: FloatArray,
+                         heights: FloatArray) -> tuple[BoolArray, FloatArray]:
+    """:func:`_cylinder_hits` of segments (..., 3) against cylinders (k, 2), (k,), (k,)
+    broadcasting against ``(..., k)``: (hit (...), first hit parameter (...))."""
     d = b - a
     az, dz = a[..., None, 2], d[..., None, 2]
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -411,8 +438,8 @@ def _cylinder_hits(a: FloatArray, b: FloatArray, scenario: Scenario) -> tuple[Bo
     lo = np.where(flat, np.where(inside_z, 0.0, np.inf), np.maximum(0.0, np.minimum(t1, t2)))
     hi = np.where(flat, np.where(inside_z, 1.0, -np.inf), np.minimum(1.0, np.maximum(t1, t2)))
     # horizontal squared distance q(t) = |e + t u|^2 with e = a_xy - c, u = d_xy
-    ex = a[..., None, 0] - centers[:, 0]
-    ey = a[..., None, 1] - centers[:, 1]
+    ex = a[..., None, 0] - centers[..., 0]
+    ey = a[..., None, 1] - centers[..., 1]
     ux, uy = d[..., None, 0], d[..., None, 1]
     uu = ux * ux + uy * uy
     eu = ex * ux + ey * uy

@@ -24,6 +24,7 @@ from functools import cached_property
 import numpy as np
 from numpy.typing import NDArray
 
+from planners import spatial
 from planners.scenario import Scenario
 
 FloatArray = NDArray[np.float64]
@@ -45,12 +46,14 @@ class ObstacleField:
     speed_mps: float
     lo: FloatArray  # (3,)
     hi: FloatArray  # (3,)
+    #: k-d tree over all the scenario's cylinders (large fields only; None on subsets)
+    index: spatial.CylinderIndex | None = None
 
     @classmethod
     def from_scenario(cls, scenario: Scenario) -> ObstacleField:
         c, r, h = scenario.cylinder_arrays
         return cls(scenario, c, r, h, float(scenario.vehicle.cruise_speed_mps),
-                   scenario.bounds.lo, scenario.bounds.hi)
+                   scenario.bounds.lo, scenario.bounds.hi, spatial.cylinder_index(scenario))
 
     @property
     def moving(self) -> bool:
@@ -127,7 +130,9 @@ class ObstacleField:
     def clearance(self, p: FloatArray, t: Times | None = None) -> FloatArray:
         """Distance to the nearest obstacle (cylinders, and moving spheres if ``t``): (...)."""
         out = np.full(p.shape[:-1], np.inf)
-        if self.radii.size:
+        if self.index is not None and spatial.all_finite(p):
+            out = self.index.clearance(p)
+        elif self.radii.size:
             out = np.minimum(out, self.cylinder_distance(p).min(axis=-1))
         if t is not None and self.moving:
             out = np.minimum(out, self.moving_distance(p, t).min(axis=-1))
@@ -162,7 +167,17 @@ class ObstacleField:
         """
         a, b = np.broadcast_arrays(np.asarray(a, dtype=float), np.asarray(b, dtype=float))
         ok = np.ones(a.shape[:-1], dtype=bool)
-        if self.radii.size:
+        if self.index is not None and spatial.all_finite(a) and spatial.all_finite(b):
+            # large fields: the exact test on the (leg, cylinder) pairs that can meet only
+            fa, fb = a.reshape(-1, 3), b.reshape(-1, 3)
+            seg, cyl = self.index.segment_pairs(fa, fb, floor_m)
+            hit = segments_hit_cylinders(fa[seg], fb[seg], self.centers[cyl][:, None],
+                                         self.radii[cyl][:, None] + floor_m,
+                                         self.heights[cyl][:, None] + floor_m)
+            bad = np.zeros(fa.shape[0], dtype=bool)
+            bad[seg[hit]] = True
+            ok &= ~bad.reshape(ok.shape)
+        elif self.radii.size:
             ok &= ~segments_hit_cylinders(a, b, self.centers, self.radii + floor_m,
                                           self.heights + floor_m)
         if self.moving and ta is not None and tb is not None:
@@ -181,13 +196,18 @@ class ObstacleField:
 
     def near(self, q: FloatArray, radius_m: float) -> ObstacleField:
         """The same field with only the cylinders whose wall is within ``radius_m`` of q
-        horizontally (moving obstacles kept): for queries that cannot reach further."""
+        horizontally (moving obstacles kept): for queries that cannot reach further.
+        Large fields ask the k-d tree; the subset keeps the cylinders' order."""
+        if self.index is not None and spatial.all_finite(q):
+            idx = self.index.within(q[:2], radius_m)
+            return replace(self, centers=self.centers[idx], radii=self.radii[idx],
+                           heights=self.heights[idx], index=None)
         d = np.hypot(*(q[:2] - self.centers).T) - self.radii if self.radii.size else self.radii
         keep = d <= radius_m
         if keep.all():
             return self
         return replace(self, centers=self.centers[keep], radii=self.radii[keep],
-                       heights=self.heights[keep])
+                       heights=self.heights[keep], index=None)
 
     def clip(self, p: FloatArray) -> FloatArray:
         """Keep points inside the scenario's bounds."""

@@ -10,6 +10,8 @@ keeps the floor too.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numpy.typing import NDArray
 
@@ -19,9 +21,11 @@ FloatArray = NDArray[np.float64]
 
 
 def shortcut(field: ObstacleField, path: FloatArray, floor_m: float,
-             spacing: float = 0.5) -> FloatArray:
+             spacing: float = 0.5, horizon_m: float = math.inf) -> FloatArray:
     """Shortcut ``path`` (n, 3); legs of the result keep clearance >= ``floor_m``.
 
+    Candidates are the later waypoints within ``horizon_m`` of arc length (the next one
+    always): without a horizon, a path of n waypoints costs n^2 leg tests.
     Static obstacles: all candidate legs from one waypoint are tested in one batch.
     Moving obstacles: candidates are tried from the farthest down, each with the
     re-timed remainder of the path.
@@ -32,9 +36,11 @@ def shortcut(field: ObstacleField, path: FloatArray, floor_m: float,
         return path
     keep = [0]
     i = 0
+    arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(path, axis=0), axis=1))])
     if not field.moving:
         while i < n - 1:
-            later = np.arange(i + 1, n)
+            last = max(i + 1, int(np.searchsorted(arc, arc[i] + horizon_m, side="right")) - 1)
+            later = np.arange(i + 1, last + 1)
             ok = field.legs_clear(path[i], path[later], floor_m=floor_m)
             # the next raw leg is always accepted, so the walk cannot get stuck
             j = int(later[np.nonzero(ok)[0][-1]]) if ok.any() else i + 1
@@ -48,7 +54,8 @@ def shortcut(field: ObstacleField, path: FloatArray, floor_m: float,
     t_i = 0.0
     while i < n - 1:
         j = i + 1
-        for cand in range(n - 1, i + 1, -1):
+        last = max(i + 1, int(np.searchsorted(arc, arc[i] + horizon_m, side="right")) - 1)
+        for cand in range(last, i + 1, -1):
             t_c = t_i + float(np.linalg.norm(path[cand] - path[i])) / field.speed_mps
             if not field.legs_clear(path[i], path[cand], t_i, t_c,
                                     floor_m):

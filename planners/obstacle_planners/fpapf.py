@@ -38,10 +38,41 @@ Choices the paper leaves open (all parameters of :class:`FPAPFParams`):
 * Post-processing (``shortcut=True``): greedy line-of-sight shortcutting that keeps
   clearance >= ``shortcut_clearance_m`` (and never below the raw path's own minimum);
   the raw path's length and waypoint count are kept in ``extra``.
+
+Large fields (issue 22). On a random field of 1,000 cylinders at Env 3's density the
+paper's step stopped as a local minimum after 365 m of a 2,560 m route (seed 0): two
+cylinders 6 m apart across the goal direction, whose 4 m margins overlap in the gap, and
+a swarm that only sees 6 m around q_t, where every candidate is farther from the goal or
+inside the margins. What we changed, and why:
+
+* Escape through the PSO fusion. After ``escape_window`` steps without 1 m of progress
+  the step becomes an *escape swarm*: the same PSO update over a ball of
+  ``escape_reach_m`` (24 m, 4x the reach) around q_t, the same fitness plus a collision
+  penalty for a candidate whose straight leg from q_t is not clear by
+  ``shortcut_clearance_m``, so g_best is a point the vehicle can fly to in one leg that
+  is nearer the goal than the trap (around the pair, not through the gap). The trapped
+  position becomes a tabu sphere (``tabu_radius_m``), penalised in every later fitness
+  like a margin, so the greedy swarm does not fall back into it; an escape that makes
+  no progress doubles the ball (up to ``escape_max_reach_m``) for the next one. This is
+  MAPF's virtual obstacle (Park & Lee 2003) used by the swarm rather than by the
+  field, with the swarm's wider view as the way out. It never triggers on Env 1-4
+  (``extra["escapes"] == 0``; their paths are unchanged).
+* Cost per step follows the obstacles nearby: the repulsion, the swarm's penalty and
+  the guard see only the cylinders within ``max(reach + margin, zeta)`` of q_t, found by
+  the k-d tree of ``planners.spatial`` (the others contribute exactly 0 to each);
+  shortcutting and the final verification use the same index.
+* Free space in closed form (``free_space_closed_form``, large fields only): with no
+  obstacle in that radius the swarm's fitness is ``||x - q_goal||`` on the reach ball,
+  minimised by ``q_t + reach_m (q_goal - q_t) / |q_goal - q_t|``; sampling it with 360
+  evaluations was 80% of the plan time at Env 3's density, where ~80% of the steps see
+  no obstacle.
+* Shortcut candidates within ``shortcut_horizon_m`` of arc length (linear, not
+  quadratic, in the path's length).
 """
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
@@ -94,6 +125,26 @@ class FPAPFParams:
         Added for a candidate (or leg midpoint) inside an obstacle: 1e6.
     shortcut, shortcut_clearance_m
         Post-process the step path by line-of-sight shortcutting keeping 2 m clearance.
+    shortcut_horizon_m
+        Shortcut candidates are the later waypoints within this arc length (m) of the
+        current one: 400, longer than any raw path on Env 1-4 (so the paper's worlds
+        are shortcut as before) and twice the mean free path of a line through Env 3's
+        density (a 16 m wide corridor meets a cylinder every ~210 m), so longer
+        shortcuts are rare; it keeps the shortcut linear in the path's length.
+    free_space_closed_form
+        When no obstacle is within the swarm's reach (plus margin), the PSO minimises
+        ``||x - q_goal||`` over the reach ball, whose minimiser is known: take it instead of
+        sampling (``None``: in large fields only, from ``planners.spatial.INDEX_MIN_CYLINDERS``
+        cylinders without moving obstacles, so the paper's worlds run the paper's swarm
+        step for step).
+    escape_window, escape_reach_m, escape_max_reach_m, escape_iter
+        Local-minimum escape (see the module docstring): after ``escape_window`` (10)
+        steps without 1 m of progress, an escape swarm searches the ball of radius 24 m
+        (4 x reach; doubled after every escape that made no progress, up to 192 m) for
+        16 iterations.
+    tabu_radius_m, max_escapes
+        Every escape leaves a tabu sphere of 6 m (the reach) at the trapped position,
+        penalised like an obstacle margin; at most 100 escapes per plan.
     termination
         Arrival radius, stall window and step budget (:class:`Termination`).
     """
@@ -115,6 +166,14 @@ class FPAPFParams:
     collision_penalty: float = 1e6
     shortcut: bool = True
     shortcut_clearance_m: float = 2.0
+    shortcut_horizon_m: float = 400.0
+    free_space_closed_form: bool | None = None
+    escape_window: int = 10
+    escape_reach_m: float = 24.0
+    escape_max_reach_m: float = 192.0
+    escape_iter: int = 16
+    tabu_radius_m: float = 6.0
+    max_escapes: int = 100
     termination: Termination = field(default_factory=Termination)
 
     def __post_init__(self) -> None:
@@ -129,6 +188,13 @@ class FPAPFParams:
             raise ValueError("alpha must be in [0, 1]")
         if self.pop_size < 2 or self.pso_iter < 0:
             raise ValueError("pop_size must be >= 2 and pso_iter >= 0")
+        for name in ("shortcut_horizon_m", "escape_reach_m", "tabu_radius_m"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"{name} must be > 0")
+        if self.escape_max_reach_m < self.escape_reach_m:
+            raise ValueError("escape_max_reach_m must be >= escape_reach_m")
+        if self.escape_window < 2 or self.escape_iter < 0 or self.max_escapes < 0:
+            raise ValueError("escape_window must be >= 2, escape_iter and max_escapes >= 0")
 
 
 def gaussian_repulsion(rho: FloatArray, away: FloatArray, active: NDArray[np.bool_], *,
@@ -147,12 +213,12 @@ def gaussian_repulsion(rho: FloatArray, away: FloatArray, active: NDArray[np.boo
 
 def _bound_norm(v: FloatArray, limit: float) -> FloatArray:
     """Scale vectors (..., 3) down to at most ``limit`` long."""
-    n = np.linalg.norm(v, axis=-1, keepdims=True)
+    n = np.sqrt(np.einsum("...i,...i->...", v, v))[..., None]
     return v * np.minimum(1.0, limit / np.maximum(n, 1e-12))
 
 
 class _Stepper:
-    """One FPAPF step with its swarm; counts objective evaluations."""
+    """One FPAPF step with its swarm; counts objective evaluations and escapes."""
 
     def __init__(self, field_: ObstacleField, p: FPAPFParams, rng: np.random.Generator):
         self.f, self.p, self.rng = field_, p, rng
@@ -160,34 +226,51 @@ class _Stepper:
         self.nfev = 0
         self.guarded = 0
         self.near = field_
+        closed = p.free_space_closed_form
+        if closed is None:
+            closed = field_.index is not None and not field_.moving
+        self.closed_form = bool(closed)
+        # cylinders further than this from q_t cannot act on one step: candidates stay
+        # within reach_m, P_k vanishes beyond the margin, the repulsion beyond zeta
+        self.near_radius = max(p.reach_m + p.safety_margin_m, p.influence_m)
+        self.tabu: list[FloatArray] = []  # trapped positions (escape memory)
+        self.escapes = 0
+        self.best = math.inf
+        self.best_at = 0  # step of the last 1 m of progress
+        self.escape_reach = p.escape_reach_m
 
-    def penalty(self, x: FloatArray, q: FloatArray, t: float) -> FloatArray:
+    def penalty(self, x: FloatArray, q: FloatArray, t: float, near: ObstacleField | None = None) -> FloatArray:
         """sum_k P_k at candidates x (m, 3) and at the middle of the legs q -> x."""
-        p, f = self.p, self.near
+        p, f = self.p, (self.near if near is None else near)
         pts = np.stack([x, 0.5 * (x + q)])  # (2, m, 3)
         dists = [f.cylinder_distance(pts)] if f.radii.size else []
         if f.moving:
             tt = t + np.linalg.norm(pts - q, axis=-1) / f.speed_mps
             dists.append(f.moving_distance(pts, tt))
-        if not dists:
-            return np.zeros(len(x))
-        d = np.concatenate(dists, axis=-1)  # (2, m, n_obs)
-        pen = p.penalty_per_m * np.maximum(p.safety_margin_m - d, 0.0)
-        pen = pen + np.where(d <= 0.0, p.collision_penalty, 0.0)
-        return pen.sum(axis=(0, 2))
+        pen = np.zeros(len(x))
+        if dists:
+            d = np.concatenate(dists, axis=-1)  # (2, m, n_obs)
+            per = p.penalty_per_m * np.maximum(p.safety_margin_m - d, 0.0)
+            per = per + np.where(d <= 0.0, p.collision_penalty, 0.0)
+            pen = per.sum(axis=(0, 2))
+        if self.tabu:  # escape memory: a trapped position is penalised like a margin
+            tabu = np.asarray(self.tabu)
+            dt = np.sqrt(np.sum((pts[..., None, :] - tabu) ** 2, axis=-1))  # (2, m, n_tabu)
+            pen = pen + p.penalty_per_m * np.maximum(p.tabu_radius_m - dt, 0.0).sum(axis=(0, 2))
+        return pen
 
     def fitness(self, x: FloatArray, q: FloatArray, t: float) -> FloatArray:
         """Paper: f(x) = ||x - q_goal|| + sum_k P_k(x), for the whole swarm at once."""
         self.nfev += len(x)
         return np.linalg.norm(x - self.goal, axis=-1) + self.penalty(x, q, t)
 
-    def project(self, x: FloatArray, q: FloatArray) -> FloatArray:
-        """Keep candidates within ``reach_m`` of q_t and inside the bounds."""
-        return self.f.clip(q + _bound_norm(x - q, self.p.reach_m))
+    def project(self, x: FloatArray, q: FloatArray, reach: float | None = None) -> FloatArray:
+        """Keep candidates within ``reach`` (default ``reach_m``) of q_t and inside the bounds."""
+        return self.f.clip(q + _bound_norm(x - q, self.p.reach_m if reach is None else reach))
 
     def apf_point(self, q: FloatArray, t: float) -> FloatArray:
         """q_apf = q_t + F_att + F_rep (bounded step)."""
-        p, f = self.p, self.f
+        p, f = self.p, self.near
         force = p.k_att * (self.goal - q)
         kw = dict(k_rep=p.k_rep, zeta=p.influence_m, sigma=p.sigma)
         if f.radii.size:
@@ -203,34 +286,86 @@ class _Stepper:
         p, rng = self.p, self.rng
         x = self.project(center + p.sigma * rng.standard_normal((p.pop_size, 3)), q)
         x[0] = center  # q_apf itself is a candidate: the swarm can only improve on it
+        return self._swarm(x, q, p.pso_iter, lambda y: self.fitness(y, q, t), p.reach_m)
+
+    def _swarm(self, x: FloatArray, q: FloatArray, iters: int, fit: Callable[[FloatArray], FloatArray],
+               reach: float) -> FloatArray:
+        """The paper's PSO row from the swarm x, candidates kept within ``reach`` of q."""
+        p, rng = self.p, self.rng
         v = np.zeros_like(x)
-        fx = self.fitness(x, q, t)
+        fx = fit(x)
         pbest, pbest_f = x.copy(), fx.copy()
         g = int(np.argmin(pbest_f))
-        for _ in range(p.pso_iter):
+        vmax = p.sigma * reach / p.reach_m
+        for _ in range(iters):
             r1, r2 = rng.random((2, p.pop_size, 1))
             # v <- w v + c1 r1 (pbest - x) + c2 r2 (gbest - x);  x <- x + v
             v = p.pso_w * v + p.pso_c1 * r1 * (pbest - x) + p.pso_c2 * r2 * (pbest[g] - x)
-            v = _bound_norm(v, p.sigma)
-            x = self.project(x + v, q)
-            fx = self.fitness(x, q, t)
+            v = _bound_norm(v, vmax)
+            x = self.project(x + v, q, reach)
+            fx = fit(x)
             better = fx < pbest_f
             pbest[better], pbest_f[better] = x[better], fx[better]
             g = int(np.argmin(pbest_f))
         return pbest[g]
 
     def __call__(self, q: FloatArray, t: float, k: int) -> FloatArray:
-        # candidates stay within reach_m of q_t and P_k vanishes beyond the margin, so
-        # cylinders further than that cannot change the swarm's fitness
-        self.near = self.f.near(q, self.p.reach_m + self.p.safety_margin_m)
+        d_goal = float(np.linalg.norm(self.goal - q))
+        if d_goal < self.best - 1.0:
+            self.best, self.best_at = d_goal, k
+            self.escape_reach = self.p.escape_reach_m
+        elif k - self.best_at >= self.p.escape_window and self.escapes < self.p.max_escapes:
+            return self.escape(q, t, k)
+        self.near = self.f.near(q, self.near_radius)
+        if self.closed_form and not self.near.radii.size and not self.tabu_near(q):
+            return self.free_step(q)
         q_apf = self.apf_point(q, t)
         g_best = self.pso(q_apf, q, t)
         q_next = self.p.alpha * q_apf + (1.0 - self.p.alpha) * g_best
         return self.guard(q, t, q_next, g_best)
 
+    def tabu_near(self, q: FloatArray) -> bool:
+        r = self.p.reach_m + self.p.tabu_radius_m
+        return any(float(np.linalg.norm(q - z)) < r for z in self.tabu[-20:]) or (
+            len(self.tabu) > 20 and bool((np.linalg.norm(np.asarray(self.tabu) - q, axis=-1) < r).any()))
+
+    def free_step(self, q: FloatArray) -> FloatArray:
+        """The fused step when nothing is within reach: q_apf (attraction only) and the
+        swarm's known optimum, the point of the reach ball nearest the goal."""
+        p = self.p
+        q_apf = self.f.clip(q + _bound_norm(p.k_att * (self.goal - q), p.max_step_m))
+        g_best = self.f.clip(q + _bound_norm(self.goal - q, p.reach_m))
+        return p.alpha * q_apf + (1.0 - p.alpha) * g_best
+
+    def escape(self, q: FloatArray, t: float, k: int) -> FloatArray:
+        """Leave a local minimum: an escape swarm over a ball of ``escape_reach`` around q_t
+        for the fitness plus the tabu spheres, legs q_t -> x required clear."""
+        p, rng = self.p, self.rng
+        self.escapes += 1
+        self.best_at = k  # give the escape a window to make progress
+        self.tabu.append(q.copy())
+        reach = self.escape_reach
+        self.escape_reach = min(2 * reach, p.escape_max_reach_m)
+        floor = p.shortcut_clearance_m
+        near = self.f.near(q, reach + p.safety_margin_m + floor)
+        u = rng.standard_normal((p.pop_size, 3))
+        u *= (reach * rng.random((p.pop_size, 1)) ** (1 / 3)) / np.linalg.norm(u, axis=-1, keepdims=True)
+        x = self.project(q + u, q, reach)
+
+        def fit(y: FloatArray) -> FloatArray:
+            self.nfev += len(y)
+            ty = t + np.linalg.norm(y - q, axis=-1) / self.f.speed_mps
+            clear = near.legs_clear(q, y, t, ty, floor_m=floor)
+            return (np.linalg.norm(y - self.goal, axis=-1) + self.penalty(y, q, t, near)
+                    + np.where(clear, 0.0, p.collision_penalty))
+
+        g_best = self._swarm(x, q, p.escape_iter, fit, reach)
+        self.near = near
+        return self.guard(q, t, g_best, g_best)
+
     def guard(self, q: FloatArray, t: float, q_next: FloatArray, g_best: FloatArray) -> FloatArray:
         """Return q_next if its leg is clear, else g_best, else a shorter step towards it."""
-        f = self.f
+        f = self.near
         for cand in (q_next, g_best, q + 0.5 * (g_best - q), q + 0.25 * (g_best - q)):
             tc = t + float(np.linalg.norm(cand - q)) / f.speed_mps
             if f.legs_clear(q, cand, t, tc):
@@ -257,10 +392,10 @@ def plan_fpapf(scenario: Scenario, *, params: FPAPFParams | None = None,
     path = raw
     if p.shortcut and not run.reason:
         floor = min(p.shortcut_clearance_m, path_clearance(fld, raw))
-        path = shortcut(fld, raw, floor)
+        path = shortcut(fld, raw, floor, horizon_m=p.shortcut_horizon_m)
     raw_len = float(np.linalg.norm(np.diff(raw, axis=0), axis=1).sum())
     extra = {"raw_length": raw_len, "raw_waypoints": len(raw), "steps": run.steps,
-             "guarded_steps": stepper.guarded}
+             "guarded_steps": stepper.guarded, "escapes": stepper.escapes}
     return finish(scenario, name, path, run.reason, t0=t0, nfev=stepper.nfev, nit=run.steps,
                   history=run.history, extra=extra)
 

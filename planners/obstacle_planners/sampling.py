@@ -121,7 +121,10 @@ class _Geometry:
 
     def segment_clear(self, a: FloatArray, b: FloatArray) -> bool:
         """Exact segment test against every solid cylinder; sampled for moving spheres."""
-        if self.r.size and segments_hit_cylinders(a, b, self.c, self.r, self.h):
+        if self.f.index is not None:  # large fields: the k-d tree's candidates only
+            if not self.f.legs_clear(a[None], b[None])[0]:
+                return False
+        elif self.r.size and segments_hit_cylinders(a, b, self.c, self.r, self.h):
             return False
         if self.moving:
             n = max(2, int(np.ceil(np.linalg.norm(b - a) / 0.5)) + 1)
@@ -231,9 +234,13 @@ def plan_ompl(scenario: Scenario, which: str, *, params: OMPLParams | None = Non
     planner.setProblemDefinition(pdef)
     planner.setup()
     checks = [0]
+    first_solution_s: list[float] = []
+    has_exact = pdef.hasExactSolution
 
     def budget_spent() -> bool:
         checks[0] += 1
+        if not first_solution_s and has_exact():
+            first_solution_s.append(time.perf_counter() - t0)
         return p.max_checks is not None and checks[0] > p.max_checks
 
     ptc = ob.plannerOrTerminationCondition(ob.PlannerTerminationCondition(budget_spent),
@@ -254,7 +261,11 @@ def plan_ompl(scenario: Scenario, which: str, *, params: OMPLParams | None = Non
     del keep, planner, pdef, si, ptc
     gc.collect()  # break the Python <-> C++ callback cycles now, not at interpreter exit
     extra = {"ompl_status": str(status), "objective": p.objective,
-             "time_limit_s": p.time_limit_s, "termination_checks": checks[0]}
+             "time_limit_s": p.time_limit_s, "termination_checks": checks[0],
+             # wall time from the call to the first exact solution the planner reported
+             # (seen at its termination checks, about once per iteration)
+             "first_solution_s": first_solution_s[0] if first_solution_s else (
+                 time.perf_counter() - t0 if exact else None)}
     return finish(scenario, name, path, reason, t0=t0, extra=extra)
 
 
