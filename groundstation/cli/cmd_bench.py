@@ -173,3 +173,31 @@ def bench_tracking_cmd(
         result = tracking_tables(seed, dt, runs=runs, at_speed=at_speed)
     typer.echo(format_tracking(result), err=is_stdout(json))
     write_results(json, result)
+
+
+# ----------------------------------------------------------------------------- bench scale
+@bench_app.command("scale")
+def bench_scale_cmd(
+    sizes: Annotated[str, typer.Option("--sizes", help="comma-separated obstacle counts")] = "100,1000,10000",
+    seeds: Annotated[int, typer.Option("--seeds", min=1, help="random fields per size")] = 20,
+    planners: Annotated[str, typer.Option("--planners", help="comma-separated obstacle planners")] = "fpapf,bitstar",
+    seed: Annotated[int, typer.Option("--seed")] = 0,
+    json: Annotated[Path | None, typer.Option("--json", help="write the table and runs as JSON (- for stdout)")] = None,
+    plot: Annotated[Path | None, typer.Option("--plot", help="directory for the time-against-size PNG")] = None,
+) -> None:
+    """Random cylinder fields at Env 3's density: success, length vs BIT*, time, time per metre, peak memory."""
+    from groundstation.experiments.common import names
+    from groundstation.experiments.scale import ScaleSettings, run_scale, time_vs_size_png
+
+    with experiment_errors():
+        try:
+            size_list = tuple(int(s) for s in names(sizes, "--sizes"))
+        except ValueError:
+            raise ExperimentInputError(f"--sizes: expected comma-separated integers, got {sizes!r}") from None
+        settings = ScaleSettings(sizes=size_list, seeds=seeds, planners=names(planners, "--planners"), seed=seed)
+        check_bench_outputs(plot, json)
+        report = run_scale(settings, progress=progress_bar(sys.stderr.isatty()))
+    typer.echo(report.text(), err=is_stdout(json))
+    if plot is not None:
+        write_png(plot / "scale_time_vs_size.png", time_vs_size_png(report), "--plot")
+    write_results(json, report.to_dict())

@@ -1,0 +1,252 @@
+"""``bench scale``: planners on random cylinder fields of growing size (issue 22).
+
+For every size ``n`` and seed ``i`` one field is drawn (``missions.random_field``, Env 3's
+density: start and goal in opposite corners of a ``200 sqrt(n / 12)`` m square), and every
+planner plans on it. Reported per size and planner:
+
+* success: exact plans (goal reached, every leg segment-checked clear) / seeds;
+* length: mean over successful runs; ``vs BIT*``: mean of the per-seed ratio to BIT*'s
+  length on the same field, over seeds where both succeeded;
+* time: mean planning time (``PlanResult.runtime_s``: planning plus the independent
+  verification), and time per metre of route (time / length, successful runs);
+* BIT* first solution: the time BIT* took to its first exact solution (from its
+  termination checks); a run that found none within its budget counts as its budget
+  (a lower bound, marked ``>``);
+* peak memory: the process's peak resident set (``ru_maxrss``) after the size's runs;
+  sizes run smallest first, so it is the peak up to and including that size.
+
+BIT*'s budget: twice FPAPF's planning time on the same field when ``fpapf`` runs first
+(the issue's rule, "BIT* given twice FPAPF's time"), else OMPL's default 1 s. Runs are
+serial on purpose: time is what is measured, and parallel workers on a shared machine
+would charge each other's time.
+"""
+
+from __future__ import annotations
+
+import math
+import resource
+import sys
+import time
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from groundstation.experiments.errors import ExperimentInputError
+
+DEFAULT_SIZES = (100, 1000, 10000)
+DEFAULT_PLANNERS = ("fpapf", "bitstar")
+OMPL = ("rrt", "rrtstar", "informed-rrtstar", "bitstar")
+
+
+@dataclass(frozen=True, kw_only=True)
+class ScaleSettings:
+    """Sizes x seeds x planners (BIT* budget: twice FPAPF's time when FPAPF runs)."""
+
+    sizes: tuple[int, ...] = DEFAULT_SIZES
+    seeds: int = 20
+    planners: tuple[str, ...] = DEFAULT_PLANNERS
+    seed: int = 0
+    bitstar_factor: float = 2.0
+
+    def __post_init__(self) -> None:
+        if not self.sizes or any(n < 1 for n in self.sizes):
+            raise ExperimentInputError("--sizes needs positive obstacle counts, e.g. 100,1000,10000")
+        if self.seeds < 1:
+            raise ExperimentInputError(f"--seeds must be >= 1, got {self.seeds}")
+        if not self.planners:
+            raise ExperimentInputError("--planners needs at least one name")
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"sizes": list(self.sizes), "seeds": self.seeds, "planners": list(self.planners),
+                "seed": self.seed, "bitstar_budget": f"{self.bitstar_factor:g} x fpapf time"}
+
+
+def _peak_rss_mb() -> float:
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss  # KiB on Linux, bytes on macOS
+    return peak / 2**20 if sys.platform == "darwin" else peak / 1024
+
+
+def _run(sc: Any, planner: str, rng: np.random.Generator, budget_s: float | None) -> dict[str, Any]:
+    from planners import plan
+
+    params = None
+    if _is_ompl(planner):
+        from planners.obstacle_planners import OMPLParams
+
+        params = OMPLParams(time_limit_s=budget_s or 1.0,
+                            objective="clearance" if planner.endswith("-clearance") else "length")
+    r = plan(sc, planner, params=params, rng=rng)
+    out = {"status": r.status, "reason": r.reason, "success": bool(r.success),
+           "length": float(r.metrics["length"]), "runtime_s": float(r.runtime_s),
+           "min_clearance": float(r.metrics["min_clearance"]), "waypoints": int(r.path.shape[0])}
+    if params is not None:
+        out["budget_s"] = params.time_limit_s
+        first = r.extra.get("first_solution_s")
+        out["first_solution_s"] = None if first is None else float(first)
+    if "escapes" in r.extra:
+        out["escapes"] = int(r.extra["escapes"])
+    return out
+
+
+def _is_ompl(planner: str) -> bool:
+    return planner.removesuffix("-clearance") in OMPL
+
+
+def _mean(xs: list[float]) -> float:
+    return float(np.mean(xs)) if xs else math.nan
+
+
+def aggregate(runs: dict[str, list[dict[str, Any]]], peak_mb: float) -> dict[str, dict[str, Any]]:
+    """Per planner of one size: the table's cells (see the module docstring)."""
+    base = runs.get("bitstar")
+    cells: dict[str, dict[str, Any]] = {}
+    for p, rs in runs.items():
+        ok = [r for r in rs if r["success"]]
+        ratio = [r["length"] / b["length"] for r, b in zip(rs, base or [], strict=False)
+                 if r["success"] and b["success"]] if base is not None else []
+        cell: dict[str, Any] = {
+            "runs": len(rs), "successes": len(ok), "success_rate": len(ok) / len(rs),
+            "length": _mean([r["length"] for r in ok]),
+            "length_vs_bitstar": _mean(ratio),
+            "time_s": _mean([r["runtime_s"] for r in rs]),
+            "time_per_m_ms": _mean([1e3 * r["runtime_s"] / r["length"] for r in ok]),
+            "peak_rss_mb": peak_mb,
+        }
+        if any("budget_s" in r for r in rs):
+            firsts = [r["first_solution_s"] if r["first_solution_s"] is not None else r["budget_s"] for r in rs]
+            cell["first_solution_s"] = _mean(firsts)
+            cell["first_solution_censored"] = sum(r["first_solution_s"] is None for r in rs)
+            cell["budget_s"] = _mean([r["budget_s"] for r in rs])
+        cells[p] = cell
+    return cells
+
+
+@dataclass(frozen=True)
+class ScaleReport:
+    settings: ScaleSettings
+    table: dict[int, dict[str, dict[str, Any]]]
+    runs: dict[int, dict[str, list[dict[str, Any]]]]
+    wall_s: float
+
+    def targets(self) -> list[str]:
+        """The issue's FPAPF targets, each with its verdict (when FPAPF and BIT* ran)."""
+        t, out = self.table, []
+        sizes = sorted(t)
+        for n in sizes:
+            f = t[n].get("fpapf")
+            b = t[n].get("bitstar")
+            if f is None:
+                continue
+            out.append(f"n={n}: FPAPF success {f['success_rate']:.0%} (target >= 95%): "
+                       + ("meets" if f["success_rate"] >= 0.95 else "MISSES"))
+            if b is not None:
+                lr = f["length_vs_bitstar"]
+                out.append(f"n={n}: FPAPF length / BIT* {lr:.3f} (target <= 1.05): "
+                           + ("meets" if lr <= 1.05 else "MISSES"))
+                ft, bf = f["time_s"], b.get("first_solution_s", math.nan)
+                cens = " (BIT* first solution censored in "f"{b.get('first_solution_censored', 0)} runs)"
+                out.append(f"n={n}: FPAPF time / BIT* first solution {ft / bf:.2f} (target <= 0.5): "
+                           + ("meets" if ft <= 0.5 * bf else "MISSES") + cens)
+        if len(sizes) >= 2 and "fpapf" in t[sizes[0]]:
+            a, z = t[sizes[0]]["fpapf"]["time_per_m_ms"], t[sizes[-1]]["fpapf"]["time_per_m_ms"]
+            out.append(f"time per metre grows {z / a:.2f}x from n={sizes[0]} to n={sizes[-1]} (target <= 2): "
+                       + ("meets" if z <= 2 * a else "MISSES"))
+            peak = t[sizes[-1]]["fpapf"]["peak_rss_mb"]
+            out.append(f"peak memory at n={sizes[-1]}: {peak:.0f} MB (target <= 1024): "
+                       + ("meets" if peak <= 1024 else "MISSES"))
+        return out
+
+    def text(self) -> str:
+        s = self.settings
+        head = (f"bench scale: sizes {','.join(map(str, s.sizes))} x {s.seeds} seeds x "
+                f"{','.join(s.planners)}, seed {s.seed}, BIT* budget {s.bitstar_factor:g} x FPAPF's time, "
+                f"{self.wall_s:.0f} s wall (serial)")
+        cols = (f"  {'n':>6} {'planner':<12} {'success':>8} {'length m':>9} {'vs BIT*':>8} {'time s':>8} "
+                f"{'ms/m':>7} {'BIT* 1st s':>10} {'peak MB':>8}")
+        lines = [head, cols]
+        for n, cells in self.table.items():
+            for p, c in cells.items():
+                first = c.get("first_solution_s")
+                fs = "-" if first is None else (f">{first:.2f}" if c["first_solution_censored"] else f"{first:.2f}")
+                lines.append(f"  {n:>6} {p:<12} {c['successes']:>4}/{c['runs']:<3} {_f(c['length'], '.0f'):>9} "
+                             f"{_f(c['length_vs_bitstar'], '.3f'):>8} {_f(c['time_s'], '.2f'):>8} "
+                             f"{_f(c['time_per_m_ms'], '.2f'):>7} {fs:>10} {c['peak_rss_mb']:>8.0f}")
+        return "\n".join(lines + ["", *self.targets()])
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"settings": self.settings.to_dict(), "wall_s": self.wall_s,
+                "table": {str(n): c for n, c in self.table.items()},
+                "runs": {str(n): r for n, r in self.runs.items()}, "targets": self.targets()}
+
+
+def _f(v: float, spec: str) -> str:
+    return "-" if v is None or not math.isfinite(v) else format(v, spec)
+
+
+def run_scale(settings: ScaleSettings, *, progress: Any = None) -> ScaleReport:
+    """Run the benchmark (see the module docstring); ``progress`` as the other experiments'."""
+    from missions.random_field import random_field
+    from planners import planner_names
+
+    s = settings
+    known = planner_names("obstacles")
+    for p in s.planners:
+        if p not in known:
+            raise ExperimentInputError(f"--planners: unknown obstacle planner {p!r} (known: {', '.join(known)})")
+    order = sorted(s.planners, key=lambda p: p != "fpapf")  # FPAPF first: BIT*'s budget is its time
+    t0 = time.perf_counter()
+    if progress is not None:
+        progress.start("bench scale", len(s.sizes) * s.seeds, 0)
+    table: dict[int, dict[str, dict[str, Any]]] = {}
+    all_runs: dict[int, dict[str, list[dict[str, Any]]]] = {}
+    root = np.random.SeedSequence(s.seed)
+    for n, size_seq in zip(sorted(s.sizes), root.spawn(len(s.sizes)), strict=True):
+        runs: dict[str, list[dict[str, Any]]] = {p: [] for p in order}
+        for seq in size_seq.spawn(s.seeds):
+            field_seq, *planner_seqs = seq.spawn(1 + len(order))
+            sc = random_field(n, rng=np.random.default_rng(field_seq))
+            fpapf_s: float | None = None
+            for p, ps in zip(order, planner_seqs, strict=True):
+                budget: float | None = s.bitstar_factor * fpapf_s if (_is_ompl(p) and fpapf_s) else None
+                r = _run(sc, p, np.random.default_rng(ps), budget)
+                if p == "fpapf":
+                    fpapf_s = r["runtime_s"]
+                runs[p].append(r)
+            if progress is not None:
+                progress.advance(_Done(all(r[-1]["success"] for r in runs.values())))
+        table[n] = aggregate({p: runs[p] for p in s.planners}, _peak_rss_mb())
+        all_runs[n] = {p: runs[p] for p in s.planners}
+    if progress is not None:
+        progress.close()
+    return ScaleReport(s, table, all_runs, time.perf_counter() - t0)
+
+
+@dataclass(frozen=True)
+class _Done:
+    ok: bool
+
+
+def time_vs_size_png(report: ScaleReport) -> bytes:
+    """Plan time (and BIT*'s time to its first solution) against the number of obstacles."""
+    from groundstation.experiments.plots import _figure, _png
+
+    fig = _figure((6, 4))
+    ax = fig.subplots()
+    sizes = sorted(report.table)
+    for p in report.settings.planners:
+        ax.plot(sizes, [report.table[n][p]["time_s"] for n in sizes], "o-", label=f"{p} plan time")
+        if "first_solution_s" in report.table[sizes[0]][p]:
+            ax.plot(sizes, [report.table[n][p]["first_solution_s"] for n in sizes], "s--",
+                    label=f"{p} first solution")
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel("cylinders (Env 3's density)")
+    ax.set_ylabel("time (s, mean over seeds)")
+    ax.set_title("bench scale: time against field size")
+    ax.legend(fontsize=8)
+    ax.grid(True, which="both", alpha=0.3)
+    return _png(fig)
+
+
+__all__ = ["ScaleReport", "ScaleSettings", "run_scale", "time_vs_size_png"]
