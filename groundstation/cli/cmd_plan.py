@@ -71,10 +71,18 @@ def plan_cmd(
     plot: Annotated[Path | None, typer.Option("--plot", help="write a 3D PNG of the path")] = None,
     rerun: RerunOpt = None,
     rerun_spawn: RerunSpawnOpt = False,
+    fleet: Annotated[Path | None, typer.Option("--fleet", help="fleet file (TOML): plan and deconflict every vehicle; --out writes the fleet plan")] = None,
+    strategy: Annotated[str | None, typer.Option("--strategy", help="with --fleet: layers (default) | delay | earliest")] = None,
+    min_separation: Annotated[float | None, typer.Option("--min-separation", help="with --fleet: minimum separation m (default 5)")] = None,
 ) -> None:
     """Plan a path; exit 1 when no collision-free path inside the altitude band is found."""
     from groundstation.pipeline import build, opening
 
+    if fleet is not None:
+        from groundstation.cli.fleet_cli import plan_fleet
+
+        return plan_fleet(scenario, fleet, out=out, seed=seed, json=json, strategy=strategy,
+                          min_separation=min_separation)
     check_path(rerun)
     check_output(plot, "--plot")
     try:

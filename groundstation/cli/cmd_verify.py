@@ -50,7 +50,15 @@ def verify_cmd(
     rerun: RerunOpt = None,
     rerun_spawn: RerunSpawnOpt = False,
 ) -> None:
-    """Fly the path with the controllers in simulation; exit 1 if it is not executable."""
+    """Fly the path with the controllers in simulation; exit 1 if it is not executable.
+    A fleet plan flies every vehicle together and checks their separation too."""
+    from groundstation.pipeline.fleet import is_fleet_plan_file
+
+    if is_fleet_plan_file(path_file):
+        from groundstation.cli.fleet_cli import verify_fleet
+
+        return verify_fleet(path_file, controllers=controllers_for(controller), dt=dt, seed=seed, calm=calm,
+                            json=json, scenario=scenario)
     check_path(rerun)
     check_output(plot, "--plot")
     from groundstation.pipeline import PipelineError, opening, run_verify

@@ -1,0 +1,113 @@
+"""``uavplan plan SCENARIO --fleet``, ``uavplan verify FLEETPLAN`` and the fleet gate."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+import groundstation.cli  # noqa: F401
+from groundstation.cli.app import UserError, app
+from groundstation.pipeline import fleet as fl
+
+runner = CliRunner()
+
+#: An open 200 m field: nothing in the way, so two vehicles crossing at its centre at the
+#: same speed meet there unless deconflicted.
+FIELD = """name = "field"
+kind = "obstacles"
+bounds = { x = [0, 200], y = [0, 200], z = [0, 60] }
+start = [10, 100, 10]
+goal = [190, 100, 10]
+home = { lat = 47.397742, lon = 8.545594, alt = 488.0 }
+obstacles = [{ center = [100, 30], height = 20, radius = 3 }]
+"""
+CROSS = """strategy = "delay"
+[[vehicle]]
+name = "east"
+start = [10, 100, 10]
+goal = [190, 100, 10]
+[[vehicle]]
+name = "north"
+start = [100, 10, 10]
+goal = [100, 190, 10]
+"""
+
+
+@pytest.fixture(scope="module")
+def planned(tmp_path_factory):
+    d = tmp_path_factory.mktemp("fleet")
+    (d / "field.toml").write_text(FIELD)
+    (d / "cross.toml").write_text(CROSS)
+    out = d / "plan.json"
+    r = runner.invoke(app, ["plan", str(d / "field.toml"), "--fleet", str(d / "cross.toml"), "--seed", "2",
+                            "--out", str(out)])
+    assert r.exit_code == 0, r.output
+    return d, out
+
+
+def test_plan_records_each_paths_timing(planned):
+    _, out = planned
+    doc = json.loads(out.read_text())
+    assert doc["kind"] == "uavplan-fleet-plan"
+    east, north = doc["vehicles"]
+    assert east["delay_s"] == 0 and north["delay_s"] > 0  # the second waits for the first
+    for v in (east, north):
+        assert v["flight_time_s"] > 30 and len(v["waypoint_times_s"]) >= 3
+        assert v["waypoint_times_s"] == sorted(v["waypoint_times_s"])
+    assert doc["planned_min_separation_m"] >= doc["min_separation_m"]
+
+
+def test_verify_flies_the_fleet_together(planned):
+    _, out = planned
+    r = runner.invoke(app, ["verify", str(out), "--seed", "1", "--dt", "0.05", "--json"])
+    assert r.exit_code == 0, r.output
+    rep = json.loads(r.output)
+    assert rep["ok"] and rep["first_conflict"] is None
+    assert rep["least_separation_m"] >= rep["min_separation_m"]
+    assert [v["executable"] for v in rep["vehicles"]] == [True, True]
+
+
+def _collide(planned):
+    d, out = planned
+    doc = json.loads(out.read_text())
+    doc["vehicles"][1]["launch_s"] = doc["vehicles"][0]["launch_s"]  # the delay edited away
+    bad = d / "edited.json"
+    bad.write_text(json.dumps(doc))
+    return bad
+
+
+def test_edited_timing_is_refused_by_verify(planned):
+    r = runner.invoke(app, ["verify", str(_collide(planned)), "--seed", "1", "--dt", "0.05"])
+    assert r.exit_code == 1, r.output
+    assert "first conflict: vehicles east and north come within" in r.output
+    assert "refused: vehicles east and north come within" in str(r.exception)
+
+
+def test_edited_timing_is_refused_by_the_gate(planned):
+    _, out = planned
+    good = fl.check_fleet(fl.open_fleet_plan(out), rng=np.random.default_rng(0), controllers=("lqr",))
+    assert fl.fleet_gate(good).ok, fl.fleet_gate(good).reasons
+    bad = fl.check_fleet(fl.open_fleet_plan(_collide(planned)), rng=np.random.default_rng(0), controllers=("lqr",))
+    v = fl.fleet_gate(bad, force=True)
+    assert not v.ok and not v.allowed  # a conflict is final: no override lifts it
+    assert v.refusal().startswith("refused to upload: vehicles east and north come within")
+
+
+def test_edited_waypoint_times_are_refused(planned):
+    d, out = planned
+    doc = json.loads(out.read_text())
+    doc["vehicles"][0]["waypoint_times_s"][2] += 5.0
+    bad = d / "times.json"
+    bad.write_text(json.dumps(doc))
+    check = fl.check_fleet(fl.open_fleet_plan(bad), rng=np.random.default_rng(0), alone=False)
+    assert "vehicle east: the recorded timing is not its path's" in fl.fleet_gate(check).reason
+
+
+def test_bad_fleet_file_is_one_line(tmp_path):
+    (tmp_path / "f.toml").write_text("[[vehicle]]\nstart = [1, 2]\ngoal = [3, 4, 5]\n")
+    r = runner.invoke(app, ["plan", "env1", "--fleet", str(tmp_path / "f.toml")])
+    assert isinstance(r.exception, UserError)  # main() prints it as one line, exit 2
+    assert str(r.exception) == f"{tmp_path / 'f.toml'}: vehicle[0].start: expected a list of 3 numbers, got [1, 2]"
