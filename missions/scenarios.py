@@ -30,6 +30,8 @@ from planners.scenario import (
     Cylinder,
     Home,
     MovingObstacle,
+    NoFlyZone,
+    Prism,
     Radar,
     Scenario,
     TimedZone,
@@ -130,7 +132,8 @@ def _dataclass_from(ctx: _Ctx, cls: type, t: Mapping[str, Any], key: str) -> Any
 
 # --------------------------------------------------------------------------- parsing
 _TOP = {"name", "kind", "description", "bounds", "start", "goal", "home", "terrain", "obstacles",
-        "radars", "moving_obstacles", "timed_zones", "altitude", "cost", "vehicle"}
+        "radars", "moving_obstacles", "timed_zones", "altitude", "cost", "vehicle",
+        "frame", "altitude_reference", "prisms", "no_fly_zones"}
 
 
 def scenario_from_dict(d: Mapping[str, Any], *, source: str = "",
@@ -139,6 +142,14 @@ def scenario_from_dict(d: Mapping[str, Any], *, source: str = "",
     ctx = _Ctx(source)
     ctx.table(d, "")
     ctx.keys(d, "", _TOP, {"name", "kind", "bounds", "start", "goal"})
+    pre_terrain = None
+    frame = d.get("frame", "local")
+    if frame == "wgs84":  # lat/lon in, the local document out (missions.wgs84)
+        d, pre_terrain = _from_wgs84(ctx, d, base_dir)
+    elif frame != "local":
+        raise ctx.err("frame", f"must be 'local' or 'wgs84', got {_short(frame)}")
+    elif "altitude_reference" in d:
+        raise ctx.err("altitude_reference", "applies to frame = 'wgs84' only")
     name = ctx.string(d["name"], "name")
     kind = ctx.string(d["kind"], "kind")
     if kind not in ("terrain", "obstacles"):
@@ -169,12 +180,15 @@ def scenario_from_dict(d: Mapping[str, Any], *, source: str = "",
         home = Home(lat=lat, lon=lon, alt=alt)
 
     terrain = None
-    if "terrain" in d:
+    if pre_terrain is not None:
+        terrain = pre_terrain
+    elif "terrain" in d:
         terrain, home = _terrain(ctx, ctx.table(d["terrain"], "terrain"), base_dir, home)
     if home is None:
         raise ctx.err("home", "missing (only a DEM scenario may leave it out: its raster's centre is used)")
 
-    n_obstacles = sum(len(d[k]) for k in ("obstacles", "radars", "moving_obstacles", "timed_zones")
+    n_obstacles = sum(len(d[k]) for k in ("obstacles", "radars", "moving_obstacles", "timed_zones",
+                                          "prisms", "no_fly_zones")
                       if isinstance(d.get(k), list))
     if n_obstacles > limits.MAX_OBSTACLES:  # before building any of them
         raise ctx.err("obstacles", f"{n_obstacles:,} obstacles, radars and moving obstacles, more than "
@@ -212,6 +226,9 @@ def scenario_from_dict(d: Mapping[str, Any], *, source: str = "",
         moving.append(MovingObstacle(**kw))
 
     zones = _timed_zones(ctx, d.get("timed_zones", []))
+    prisms = tuple(_prism(ctx, p, f"prisms[{i}]") for i, p in enumerate(ctx.items(d.get("prisms", []), "prisms")))
+    no_fly = tuple(_no_fly(ctx, z, f"no_fly_zones[{i}]")
+                   for i, z in enumerate(ctx.items(d.get("no_fly_zones", []), "no_fly_zones")))
 
     altitude = None
     if "altitude" in d:
@@ -234,11 +251,84 @@ def scenario_from_dict(d: Mapping[str, Any], *, source: str = "",
         goal=ctx.vec(d["goal"], "goal", 3),  # type: ignore[arg-type]
         home=home, description=ctx.string(d.get("description", ""), "description"),
         terrain=terrain, obstacles=tuple(obstacles), radars=tuple(radars),
-        moving_obstacles=tuple(moving), timed_zones=zones, altitude=altitude, cost=cost, vehicle=vehicle,
+        moving_obstacles=tuple(moving), timed_zones=zones, prisms=prisms, no_fly_zones=no_fly,
+        altitude=altitude, cost=cost, vehicle=vehicle,
         source=source or None,
     )
     _check_endpoints(ctx, sc)
     return sc
+
+
+def _from_wgs84(ctx: _Ctx, d: Mapping[str, Any], base_dir: Path | None) -> tuple[dict[str, Any], Any]:
+    """A ``frame = "wgs84"`` document as the local one, and its terrain (or None)."""
+    from missions import wgs84
+
+    home: Home | None = wgs84.home_of(ctx, d)
+    terrain = None
+    if "terrain" in d:
+        terrain, home = _terrain(ctx, ctx.table(d["terrain"], "terrain"), base_dir, home)
+    assert home is not None  # home_of always gives one
+    ground = terrain.height if terrain is not None else None
+    return wgs84.to_local(ctx, d, home, ground), terrain
+
+
+def _rings(ctx: _Ctx, p: Mapping[str, Any], key: str) -> tuple[Any, Any]:
+    """(exterior, holes) of a polygon table, checked to be a valid simple polygon."""
+    from missions.geojson import polygon_problem
+    from planners.prisms import MAX_RING_VERTICES
+
+    def ring(v: Any, k: str) -> tuple[tuple[float, float], ...]:
+        if not isinstance(v, list) or len(v) < 3:
+            raise ctx.err(k, f"expected a list of at least 3 [x, y] vertices, got {_short(v)}")
+        if len(v) > MAX_RING_VERTICES:
+            raise ctx.err(k, f"{len(v):,} vertices, more than the {MAX_RING_VERTICES:,} a ring may have")
+        pts = [ctx.vec(q, f"{k}[{i}]", 2) for i, q in enumerate(v)]
+        if len(pts) > 3 and pts[0] == pts[-1]:  # a closed ring: drop the repeated vertex
+            pts = pts[:-1]
+        return tuple(pts)  # type: ignore[arg-type]
+
+    ext = ring(p["vertices"], f"{key}.vertices")
+    holes_v = p.get("holes", [])
+    if not isinstance(holes_v, list):
+        raise ctx.err(f"{key}.holes", f"expected a list of rings, got {_tname(holes_v)}")
+    holes = tuple(ring(h, f"{key}.holes[{j}]") for j, h in enumerate(holes_v))
+    why = polygon_problem(np.array(ext), [np.array(h) for h in holes])
+    if why:
+        raise ctx.err(f"{key}.vertices", why)
+    return ext, holes
+
+
+def _name(ctx: _Ctx, p: Mapping[str, Any], key: str) -> str:
+    return ctx.string(p.get("name", ""), f"{key}.name")
+
+
+def _prism(ctx: _Ctx, p: Mapping[str, Any], key: str) -> Prism:
+    """``{vertices = [[x, y], ...], holes = [...], height = h}`` or ``zmin``/``zmax``."""
+    ctx.keys(p, key, {"vertices", "holes", "height", "zmin", "zmax", "name"}, {"vertices"})
+    ext, holes = _rings(ctx, p, key)
+    if "height" in p:
+        if "zmin" in p or "zmax" in p:
+            raise ctx.err(key, "give 'height' or 'zmin' and 'zmax', not both")
+        zmin, zmax = 0.0, ctx.num(p["height"], f"{key}.height", positive=True)
+    elif "zmax" in p:
+        zmin = ctx.num(p.get("zmin", 0.0), f"{key}.zmin")
+        zmax = ctx.num(p["zmax"], f"{key}.zmax")
+    else:
+        raise ctx.err(f"{key}.height", "missing (give 'height', or 'zmin' and 'zmax')")
+    if not zmin < zmax:
+        raise ctx.err(key, f"zmin {zmin:g} must be below zmax {zmax:g}")
+    return Prism(vertices=ext, holes=holes, zmin=zmin, zmax=zmax, name=_name(ctx, p, key))
+
+
+def _no_fly(ctx: _Ctx, z: Mapping[str, Any], key: str) -> NoFlyZone:
+    """``{vertices = [[x, y], ...], zmin = lo, zmax = hi}`` (band optional: unbounded)."""
+    ctx.keys(z, key, {"vertices", "holes", "zmin", "zmax", "name"}, {"vertices"})
+    ext, holes = _rings(ctx, z, key)
+    zmin = ctx.num(z["zmin"], f"{key}.zmin") if "zmin" in z else -math.inf
+    zmax = ctx.num(z["zmax"], f"{key}.zmax") if "zmax" in z else math.inf
+    if not zmin < zmax:
+        raise ctx.err(key, f"zmin {zmin:g} must be below zmax {zmax:g}")
+    return NoFlyZone(vertices=ext, holes=holes, zmin=zmin, zmax=zmax, name=_name(ctx, z, key))
 
 
 def _timed_zones(ctx: _Ctx, v: Any) -> tuple[TimedZone, ...]:
@@ -332,6 +422,16 @@ def _check_endpoints(ctx: _Ctx, sc: Scenario) -> None:
         for i, o in enumerate(sc.obstacles):
             if math.dist(p[:2], o.center) <= o.radius and p[2] <= o.height:
                 raise ctx.err(key, f"{[float(v) for v in p]} is inside obstacles[{i}]")
+        if sc.prisms or sc.no_fly_zones:
+            from planners.prisms import prism_set, solid_at
+
+            inside = solid_at(sc, p, tol=0.0)
+            if inside >= 0:
+                ps = prism_set(sc)
+                assert ps is not None
+                where = (f"prisms[{inside}]" if inside < ps.n_prisms
+                         else f"no_fly_zones[{inside - ps.n_prisms}]")
+                raise ctx.err(key, f"{[float(v) for v in p]} is inside {where}")
         for i, r in enumerate(sc.radars):
             if math.dist(p, r.center) <= r.radius:
                 raise ctx.err(key, f"{[float(v) for v in p]} is inside the detection sphere of radars[{i}]")
@@ -409,6 +509,10 @@ def scenario_to_dict(sc: Scenario) -> dict[str, Any]:
                           for o in sc.obstacles]
     if sc.radars:
         d["radars"] = [{"center": list(r.center), "radius": r.radius} for r in sc.radars]
+    if sc.prisms:
+        d["prisms"] = [_polygon_dict(p) for p in sc.prisms]
+    if sc.no_fly_zones:
+        d["no_fly_zones"] = [_polygon_dict(z) for z in sc.no_fly_zones]
     if sc.moving_obstacles:
         d["moving_obstacles"] = [
             {k: (list(v) if isinstance(v, tuple) else v) for k, v in dataclasses.asdict(m).items()}
@@ -432,6 +536,17 @@ def _zone_dict(z: TimedZone) -> dict[str, Any]:
     d["appear_s"] = z.appear_s
     if math.isfinite(z.disappear_s):
         d["disappear_s"] = z.disappear_s
+    return d
+
+
+def _polygon_dict(p: Prism | NoFlyZone) -> dict[str, Any]:
+    d: dict[str, Any] = {"name": p.name} if p.name else {}
+    d["vertices"] = [list(v) for v in p.vertices]
+    if p.holes:
+        d["holes"] = [[list(v) for v in h] for h in p.holes]
+    for k in ("zmin", "zmax"):  # an unbounded side of a zone's band is left out
+        if math.isfinite(getattr(p, k)):
+            d[k] = getattr(p, k)
     return d
 
 

@@ -42,7 +42,7 @@ arithmetic itself on the swarm's tens of thousands of samples.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -85,6 +85,7 @@ class PrismSet:
     tree: shapely.STRtree
     n_prisms: int
     names: tuple[str, ...]
+    memo: dict[str, Any] = field(default_factory=dict)  # last solids_near query
 
     def __len__(self) -> int:
         return int(self.zmin.size)
@@ -101,39 +102,66 @@ def polygon_of(shape: Prism | NoFlyZone) -> shapely.Polygon:
     return shapely.Polygon(shape.vertices, holes=shape.holes or None)
 
 
-def _rings(shape: Prism | NoFlyZone) -> list[FloatArray]:
-    return [np.asarray(r, dtype=float).reshape(-1, 2) for r in (shape.vertices, *shape.holes)]
+def _rings(poly: shapely.Polygon) -> list[FloatArray]:
+    """Vertices of every ring of ``poly`` (k, 2), not closed."""
+    rings = [poly.exterior, *poly.interiors]
+    return [np.asarray(r.coords, dtype=float)[:-1, :2] for r in rings]
 
 
 def build_prism_set(shapes: tuple[Prism | NoFlyZone, ...], n_prisms: int) -> PrismSet:
     """A :class:`PrismSet` of ``shapes`` (the first ``n_prisms`` are prisms)."""
     polys = np.array([polygon_of(s) for s in shapes], dtype=object)
+    return _from_polygons(polys, np.array([s.zmin for s in shapes], dtype=float),
+                          np.array([s.zmax for s in shapes], dtype=float), n_prisms,
+                          tuple(s.name for s in shapes))
+
+
+def _from_polygons(polys: NDArray[Any], zmin: FloatArray, zmax: FloatArray, n_prisms: int,
+                   names: tuple[str, ...]) -> PrismSet:
     edges = []
-    for s in shapes:
-        rings = _rings(s)
+    for poly in polys:
+        rings = _rings(poly)
         a = np.concatenate(rings)
         b = np.concatenate([np.roll(r, -1, axis=0) for r in rings])
         edges.append((a, b))
     e_max = max((len(a) for a, _ in edges), default=1)
-    edge_a = np.zeros((len(shapes), e_max, 2))
-    edge_b = np.zeros((len(shapes), e_max, 2))
+    edge_a = np.zeros((len(polys), e_max, 2))
+    edge_b = np.zeros((len(polys), e_max, 2))
     for i, (a, b) in enumerate(edges):
         edge_a[i, :len(a)], edge_b[i, :len(b)] = a, b
         edge_a[i, len(a):] = edge_b[i, len(b):] = a[0]  # zero-length padding at a vertex
-    return PrismSet(polygons=polys,
-                    zmin=np.array([s.zmin for s in shapes], dtype=float),
-                    zmax=np.array([s.zmax for s in shapes], dtype=float),
-                    edge_a=edge_a, edge_b=edge_b, tree=shapely.STRtree(polys),
-                    n_prisms=n_prisms, names=tuple(s.name for s in shapes))
+    return PrismSet(polygons=polys, zmin=zmin, zmax=zmax, edge_a=edge_a, edge_b=edge_b,
+                    tree=shapely.STRtree(polys), n_prisms=n_prisms, names=names)
 
 
-def prism_set(scenario: Scenario) -> PrismSet | None:
-    """The scenario's prisms and zones (cached on it), or None when it has none."""
-    cache = scenario.__dict__
-    if "_prism_set" not in cache:
+#: Segments per quarter circle of a grown footprint's rounded corners (shapely's default).
+_QUAD_SEGS = 8
+
+
+def prism_set(scenario: Scenario, grow_m: float = 0.0) -> PrismSet | None:
+    """The scenario's prisms and zones (cached on it), or None when it has none.
+
+    ``grow_m`` > 0 gives every solid grown by at least that much in every direction (a
+    superset of the points within ``grow_m`` of it): the footprint buffered with round
+    corners, the buffer widened by ``1 / cos(pi / (4 * 8))`` so that its polygonal
+    corners (8 segments per quarter circle, vertices on the circle) still contain the
+    true round ones, and the band widened by ``grow_m`` both ways.
+    """
+    cache = scenario.__dict__.setdefault("_prism_sets", {})
+    if grow_m not in cache:
         shapes: tuple[Prism | NoFlyZone, ...] = (*scenario.prisms, *scenario.no_fly_zones)
-        cache["_prism_set"] = build_prism_set(shapes, len(scenario.prisms)) if shapes else None
-    ps: PrismSet | None = cache["_prism_set"]
+        if not shapes:
+            cache[grow_m] = None
+        elif grow_m == 0.0:
+            cache[grow_m] = build_prism_set(shapes, len(scenario.prisms))
+        else:
+            base = prism_set(scenario)
+            assert base is not None
+            widen = grow_m / np.cos(np.pi / (4 * _QUAD_SEGS))
+            polys = shapely.buffer(base.polygons, widen, quad_segs=_QUAD_SEGS)
+            cache[grow_m] = _from_polygons(polys, base.zmin - grow_m, base.zmax + grow_m,
+                                           base.n_prisms, base.names)
+    ps: PrismSet | None = cache[grow_m]
     return ps
 
 
@@ -248,19 +276,21 @@ def _lines(a2: FloatArray, b2: FloatArray) -> NDArray[Any]:
     return geoms
 
 
-def segments_hit_prisms(scenario: Scenario, a: FloatArray,
-                        b: FloatArray) -> tuple[BoolArray, FloatArray, IntArray]:
+def segments_hit_prisms(scenario: Scenario, a: FloatArray, b: FloatArray,
+                        grow_m: float = 0.0) -> tuple[BoolArray, FloatArray, IntArray]:
     """Exact test of segments ``a -> b`` (s, 3) against every prism and zone.
 
     Returns ``hit`` (s,), the first entry parameter ``t`` in [0, 1] (``inf`` where no
     hit) and the index of the solid entered first (-1 where no hit) into
-    :func:`prism_set`'s order. Non-finite segments count as hits at ``t = 0``.
+    :func:`prism_set`'s order. Non-finite segments count as hits at ``t = 0``. With
+    ``grow_m`` the solids grown by it (``prism_set(scenario, grow_m)``): a segment that
+    does not hit them keeps more than ``grow_m`` from every prism and zone.
     """
     s = a.shape[0]
     hit = np.zeros(s, dtype=bool)
     t_hit = np.full(s, np.inf)
     which = np.full(s, -1, dtype=np.intp)
-    ps = prism_set(scenario)
+    ps = prism_set(scenario, grow_m)
     if ps is None or s == 0:
         return hit, t_hit, which
     finite = np.isfinite(a).all(axis=1) & np.isfinite(b).all(axis=1)
@@ -310,6 +340,15 @@ def segments_hit_prisms(scenario: Scenario, a: FloatArray,
     return hit, t_hit, which
 
 
+def legs_clear(scenario: Scenario, a: ArrayLike, b: ArrayLike, floor_m: float = 0.0) -> BoolArray:
+    """Whether legs ``a -> b`` (..., 3) keep more than ``floor_m`` from every prism and
+    zone (exact against the grown solids; ``floor_m = 0``: do not touch them): (...)."""
+    pa, pb = np.broadcast_arrays(np.asarray(a, dtype=float), np.asarray(b, dtype=float))
+    shape = pa.shape[:-1]
+    hit, _, _ = segments_hit_prisms(scenario, pa.reshape(-1, 3), pb.reshape(-1, 3), floor_m)
+    return ~hit.reshape(shape)
+
+
 def solid_at(scenario: Scenario, point: ArrayLike, tol: float = 1e-6) -> int:
     """Index (into :func:`prism_set`) of a solid within ``tol`` of ``point``, else -1."""
     ps = prism_set(scenario)
@@ -322,8 +361,47 @@ def solid_at(scenario: Scenario, point: ArrayLike, tol: float = 1e-6) -> int:
 
 
 # ----------------------------------------------------------------------------- repulsion
-def horizontal_vectors(ps: PrismSet, q: ArrayLike) -> tuple[FloatArray, FloatArray, BoolArray]:
-    """Potential-field terms of every solid at one point ``q`` (3,).
+def solids_near(ps: PrismSet, q: ArrayLike, radius_m: float) -> IntArray:
+    """Indices of the solids whose footprint is within ``radius_m`` of ``q`` horizontally
+    (one tree query): a planner step that cannot reach further needs only these."""
+    q = np.asarray(q, dtype=float)
+    key = (float(q[0]), float(q[1]), float(radius_m))
+    if ps.memo.get("near_key") != key:  # a planner step asks the same question many times
+        idx = ps.tree.query(shapely.points(q[:2]), predicate="dwithin", distance=radius_m)
+        ps.memo["near_key"], ps.memo["near"] = key, np.sort(np.asarray(idx, dtype=np.intp))
+    near: IntArray = ps.memo["near"]
+    return near
+
+
+def solid_distances(ps: PrismSet, points: ArrayLike, idx: IntArray) -> FloatArray:
+    """3-D distance of ``points`` (..., 3) to each solid ``idx`` (k,): (..., k), 0 inside.
+
+    Broadcast over (points, solids, edges): for the few solids near a planner's step."""
+    p = np.asarray(points, dtype=float)
+    flat = p.reshape(-1, 3)
+    if idx.size == 0 or flat.shape[0] == 0:
+        return np.zeros(p.shape[:-1] + (idx.size,))
+    a, b = ps.edge_a[idx], ps.edge_b[idx]  # (k, E, 2)
+    x, y = flat[:, 0, None, None], flat[:, 1, None, None]  # (P, 1, 1)
+    ux, uy = b[..., 0] - a[..., 0], b[..., 1] - a[..., 1]  # (k, E)
+    uu = np.where(ux * ux + uy * uy > 0, ux * ux + uy * uy, 1.0)
+    wx, wy = x - a[..., 0], y - a[..., 1]  # (P, k, E)
+    t = np.clip((wx * ux + wy * uy) / uu, 0.0, 1.0)
+    wx -= t * ux
+    wy -= t * uy
+    dh = np.sqrt((wx * wx + wy * wy).min(axis=-1))  # (P, k)
+    crosses = (a[..., 1] > y) != (b[..., 1] > y)
+    x_at = a[..., 0] + (y - a[..., 1]) * ux / np.where(uy != 0, uy, 1.0)
+    inside = (np.count_nonzero(crosses & (x < x_at), axis=-1) % 2).astype(bool)
+    dh[inside] = 0.0
+    z = flat[:, 2, None]
+    dz = np.maximum(np.maximum(z - ps.zmax[idx], ps.zmin[idx] - z), 0.0)
+    return np.hypot(dh, dz).reshape(p.shape[:-1] + (idx.size,))
+
+
+def horizontal_vectors(ps: PrismSet, q: ArrayLike,
+                       idx: IntArray | None = None) -> tuple[FloatArray, FloatArray, BoolArray]:
+    """Potential-field terms of every solid (or of solids ``idx``) at one point ``q`` (3,).
 
     Returns ``rho`` (n,): horizontal distance to the footprint's boundary (negative
     inside), ``away`` (n, 3): horizontal unit vector from the nearest boundary point to
@@ -331,7 +409,8 @@ def horizontal_vectors(ps: PrismSet, q: ArrayLike) -> tuple[FloatArray, FloatArr
     the solid's altitude band (the paper's ``z <= h`` condition for cylinders).
     """
     q = np.asarray(q, dtype=float)
-    a, b = ps.edge_a, ps.edge_b
+    a, b = (ps.edge_a, ps.edge_b) if idx is None else (ps.edge_a[idx], ps.edge_b[idx])
+    zmin, zmax = (ps.zmin, ps.zmax) if idx is None else (ps.zmin[idx], ps.zmax[idx])
     ux, uy = b[..., 0] - a[..., 0], b[..., 1] - a[..., 1]
     wx, wy = q[0] - a[..., 0], q[1] - a[..., 1]
     uu = ux * ux + uy * uy
@@ -349,11 +428,11 @@ def horizontal_vectors(ps: PrismSet, q: ArrayLike) -> tuple[FloatArray, FloatArr
     vx, vy = dx[n, j] * sign, dy[n, j] * sign
     norm = np.maximum(np.hypot(vx, vy), 1e-9)
     away = np.stack([vx / norm, vy / norm, np.zeros_like(vx)], axis=-1)
-    active = (q[2] >= ps.zmin) & (q[2] <= ps.zmax)
+    active = (q[2] >= zmin) & (q[2] <= zmax)
     return sign * dist, away, active
 
 
 __all__ = [
-    "MAX_RING_VERTICES", "PrismSet", "build_prism_set", "horizontal_vectors", "polygon_of",
-    "prism_clearance", "prism_set", "segments_hit_prisms", "solid_at",
+    "MAX_RING_VERTICES", "PrismSet", "build_prism_set", "horizontal_vectors", "legs_clear", "polygon_of",
+    "prism_clearance", "prism_set", "segments_hit_prisms", "solid_at", "solid_distances", "solids_near",
 ]

@@ -25,6 +25,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from planners import spatial
+from planners.prisms import legs_clear as prism_legs_clear
+from planners.prisms import prism_clearance
 from planners.scenario import Scenario
 
 FloatArray = NDArray[np.float64]
@@ -136,6 +138,8 @@ class ObstacleField:
             out = np.minimum(out, self.cylinder_distance(p).min(axis=-1))
         if t is not None and self.moving:
             out = np.minimum(out, self.moving_distance(p, t).min(axis=-1))
+        if self.scenario.prisms or self.scenario.no_fly_zones:
+            out = np.minimum(out, prism_clearance(self.scenario, p, reach=out))
         return out
 
     def leg_clearance(self, a: FloatArray, b: FloatArray, ta: Times | None = None,
@@ -180,6 +184,8 @@ class ObstacleField:
         elif self.radii.size:
             ok &= ~segments_hit_cylinders(a, b, self.centers, self.radii + floor_m,
                                           self.heights + floor_m)
+        if self.scenario.prisms or self.scenario.no_fly_zones:  # exact, against grown solids
+            ok &= prism_legs_clear(self.scenario, a, b, floor_m)
         if self.moving and ta is not None and tb is not None:
             d = self.leg_clearance(a, b, ta, tb) if a.ndim == 1 else self._moving_leg(a, b, ta, tb)
             ok &= d > floor_m

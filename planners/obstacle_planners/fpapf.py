@@ -81,6 +81,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from planners import prisms
 from planners.obstacle_planners._field import ObstacleField, path_clearance
 from planners.obstacle_planners._rollout import Termination, finish, rollout
 from planners.obstacle_planners._shortcut import shortcut
@@ -247,6 +248,10 @@ class _Stepper:
         if f.moving:
             tt = t + np.linalg.norm(pts - q, axis=-1) / f.speed_mps
             dists.append(f.moving_distance(pts, tt))
+        ps = prisms.prism_set(f.scenario)
+        if ps is not None:  # prisms and zones within reach of the swarm (issue 22)
+            near_ps = prisms.solids_near(ps, q, p.reach_m + p.safety_margin_m)
+            dists.append(prisms.solid_distances(ps, pts, near_ps))
         pen = np.zeros(len(x))
         if dists:
             d = np.concatenate(dists, axis=-1)  # (2, m, n_obs)
@@ -279,6 +284,11 @@ class _Stepper:
         if f.moving:
             rho_m, away_m = f.moving_vectors(q, t)
             force = force + gaussian_repulsion(rho_m, away_m, np.ones_like(rho_m, bool), **kw)
+        ps = prisms.prism_set(f.scenario)
+        if ps is not None:  # footprints repel like cylinder walls, within their band
+            near_ps = prisms.solids_near(ps, q, p.reach_m + p.safety_margin_m)
+            rho_p, away_p, band = prisms.horizontal_vectors(ps, q, near_ps)
+            force = force + gaussian_repulsion(rho_p, away_p, band, **kw)
         return f.clip(q + _bound_norm(force, p.max_step_m))
 
     def pso(self, center: FloatArray, q: FloatArray, t: float) -> FloatArray:

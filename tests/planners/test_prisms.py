@@ -184,3 +184,21 @@ def test_horizontal_vectors_point_out():
     rho, away, _ = prisms.horizontal_vectors(ps, np.array([55.0, 25.0, 5.0]))
     assert rho[0] == pytest.approx(5.0) and away[0] == pytest.approx([1.0, 0.0, 0.0])
     assert active[0] and active[1] and not active[2]  # the zone starts at 10 m
+
+
+def test_planner_queries_agree_with_the_clearance():
+    sc = _scenario()
+    ps = prisms.prism_set(sc)
+    pts = np.random.default_rng(5).uniform([0, 0, 0], [100, 100, 50], (2, 40, 3))
+    near = prisms.solids_near(ps, np.array([40.0, 40.0, 10.0]), 200.0)
+    assert np.array_equal(near, np.arange(len(ps)))
+    assert np.allclose(prisms.solid_distances(ps, pts, near).min(axis=-1), prisms.prism_clearance(sc, pts))
+    # a leg 1 m beside the L's west wall: clear, but not clear of a 2 m floor
+    leg_a, leg_b = np.array([19.0, 10.0, 10.0]), np.array([19.0, 70.0, 10.0])
+    assert prisms.legs_clear(sc, leg_a, leg_b, 0.0) and prisms.legs_clear(sc, leg_a, leg_b, 0.9)
+    assert not prisms.legs_clear(sc, leg_a, leg_b, 1.0)
+    # 1 m past the rounded corner at (20, 60), diagonally: within a 1.1 m floor
+    corner = np.array([20.0, 60.0]) + np.array([-1.0, 1.0]) / np.sqrt(2) * 1.05
+    a, b = np.array([*corner - [5, 5], 10.0]), np.array([*corner + [5, 5], 10.0])
+    assert prisms.legs_clear(sc, a, b, 1.0)  # grown corners widened by 0.5 %, not more
+    assert not prisms.legs_clear(sc, a, b, 1.1)
