@@ -59,7 +59,8 @@ async def fly(vehicle: Vehicle, items: Sequence[MissionItem], *, verify: bool = 
               safe_mode: str = "rtl", timeout_s: float | None = None,
               upload_progress: Callable[[str, int, int], None] | None = None,
               upload: bool = True,
-              before_arm: Callable[[], Awaitable[None]] | None = None) -> FlightReport:
+              before_arm: Callable[[], Awaitable[None]] | None = None,
+              mission_total: Callable[[], int] | None = None) -> FlightReport:
     """Upload ``items``, arm, start the mission and wait until the vehicle has landed.
 
     Parameters
@@ -73,6 +74,9 @@ async def fly(vehicle: Vehicle, items: Sequence[MissionItem], *, verify: bool = 
     before_arm
         Awaited right before arming: the pipeline's gate runs here, and raises to stop
         the flight before the vehicle is armed.
+    mission_total
+        The number of items the vehicle should hold now, when it may change in flight
+        (in-flight replanning, ``groundstation.replan``); default ``len(items)``.
 
     Raises
     ------
@@ -122,6 +126,8 @@ async def fly(vehicle: Vehicle, items: Sequence[MissionItem], *, verify: bool = 
         await vehicle.action.start_mission(0, max(total - 1, 0))
         while True:
             s = vehicle.telemetry.status
+            if mission_total is not None:
+                total = mission_total()
             # Heartbeats come at 1 Hz: "disarmed" only means landed when it comes from a
             # heartbeat newer than the arm ACK, after the vehicle was seen airborne (an old
             # heartbeat must not end the flight; a whole short flight may fit between two).

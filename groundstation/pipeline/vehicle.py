@@ -104,11 +104,13 @@ async def start(vehicle: Any, check: MissionCheck, *, force: bool = False,
 async def fly(vehicle: Any, check: MissionCheck, *, force: bool = False, limits: GateLimits | None = None,
               verify: bool = True, upload_mission: bool = True, progress: Progress | None = None,
               on_status: Any = None, stop: asyncio.Event | None = None, safe_mode: str = "rtl",
-              timeout_s: float | None = None, on_verdict: Callable[[Verdict], None] | None = None) -> Any:
+              timeout_s: float | None = None, on_verdict: Callable[[Verdict], None] | None = None,
+              mission_total: Callable[[], int] | None = None) -> Any:
     """Upload (gated), gate again before arming, fly and follow until landed.
 
     Returns the link's :class:`groundstation.link.flight.FlightReport`; ``on_verdict``
-    sees each verdict (upload, start) as it is given.
+    sees each verdict (upload, start) as it is given; ``mission_total`` is the item
+    count the vehicle should hold when a replanner changes it in flight.
     """
     from dataclasses import replace
 
@@ -129,7 +131,8 @@ async def fly(vehicle: Any, check: MissionCheck, *, force: bool = False, limits:
             raise Refused(v)
 
     rep = await follow(vehicle, check.mission.items, verify=verify, on_status=on_status, stop=stop,
-                       safe_mode=safe_mode, timeout_s=timeout_s, upload=False, before_arm=gate_start)
+                       safe_mode=safe_mode, timeout_s=timeout_s, upload=False, before_arm=gate_start,
+                       mission_total=mission_total)
     return replace(rep, upload=sent)
 
 

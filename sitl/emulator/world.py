@@ -148,12 +148,49 @@ class World:
         self._in_collision = False
         self._in_violation = False
         self._last_pos: FloatArray | None = None
+        self._last_move: FloatArray | None = None
+        self._change_index = -1
         self._texts: list[tuple[int, str]] = []
         self._feeds = [_ZoneFeed() for _ in scenario.timed_zones]
         self._next_traffic = -math.inf
-        c, r, h = scenario.cylinder_arrays
-        self._cyl = (c, r, h)
-        self._radars = scenario.radar_arrays
+        zs = scenario.timed_zones
+        self._appear = np.array([z.appear_s for z in zs], dtype=float)
+        self._disappear = np.array([z.disappear_s for z in zs], dtype=float)
+        self._active_key = b"?"
+        self._solids()
+        mo = scenario.moving_obstacles
+        self._mc = np.array([m.center for m in mo], dtype=float).reshape(-1, 3)
+        self._mab = np.array([m.semi_axes for m in mo], dtype=float).reshape(-1, 2)
+        self._mw = np.array([2 * math.pi / m.period_s for m in mo], dtype=float)
+        self._mwz = np.array([2 * math.pi / m.vertical_period_s for m in mo], dtype=float)
+        self._mph = np.array([m.phase for m in mo], dtype=float)
+        self._mphz = np.array([m.phase_z for m in mo], dtype=float)
+        self._maz = np.array([m.vertical_amplitude for m in mo], dtype=float)
+        self._mr = np.array([m.radius for m in mo], dtype=float)
+        # fastest an obstacle centre moves (bounds its approach between two judgements)
+        self._v_obst = float(np.max(np.hypot(np.hypot(self._mab[:, 0], self._mab[:, 1]) * self._mw,
+                                             self._maz * self._mwz))) if len(mo) else 0.0
+        self._budget = -1.0  # metres the vehicle may still move before it must be judged again
+        changes = np.concatenate([self._appear, self._disappear[np.isfinite(self._disappear)]])
+        self._changes = np.sort(changes)
+
+    def _solids(self) -> None:
+        """The cylinder and radar arrays of the static obstacles plus the active zones
+        (rebuilt only when the set of active zones changes)."""
+        active = (self._appear <= self.t) & (self.t < self._disappear)
+        key = active.tobytes()
+        if key == self._active_key:
+            return
+        self._active_key = key
+        c, r, h = self.scenario.cylinder_arrays
+        rc, rr = self.scenario.radar_arrays
+        on = [z for z, a in zip(self.scenario.timed_zones, active, strict=True) if a]
+        cz = [z for z in on if z.kind == "cylinder"]
+        rz = [z for z in on if z.kind == "radar"]
+        self._cyl = (np.vstack([c, np.array([z.center[:2] for z in cz], dtype=float).reshape(-1, 2)]),
+                     np.concatenate([r, [z.radius for z in cz]]), np.concatenate([h, [z.height for z in cz]]))
+        self._radars = (np.vstack([rc, np.array([z.center for z in rz], dtype=float).reshape(-1, 3)]),
+                        np.concatenate([rr, [z.radius for z in rz]]))
 
     # -- truth -----------------------------------------------------------------------
     def active_zones(self) -> list[tuple[int, TimedZone]]:
@@ -161,37 +198,43 @@ class World:
         return [(i + 1, z) for i, z in enumerate(self.scenario.timed_zones) if z.active(self.t)]
 
     def moving_state(self, t: float | None = None) -> tuple[FloatArray, FloatArray]:
-        """Centres (k, 3) and velocities (k, 3) of the moving obstacles at world time ``t``."""
+        """Centres (k, 3) and velocities (k, 3) of the moving obstacles at world time ``t``
+        (the motion of :class:`planners.scenario.MovingObstacle` and its derivative)."""
         t = self.t if t is None else t
-        h = 0.05
-        p = self.scenario.moving_positions(np.array([t - h, t, t + h]))
-        return p[1], (p[2] - p[0]) / (2 * h)
+        a, b = self._mab[:, 0], self._mab[:, 1]
+        th, thz = self._mw * t + self._mph, self._mwz * t + self._mphz
+        pos = self._mc + np.stack([a * np.cos(th), b * np.sin(th), self._maz * np.sin(thz)], axis=-1)
+        vel = np.stack([-a * self._mw * np.sin(th), b * self._mw * np.cos(th),
+                        self._maz * self._mwz * np.cos(thz)], axis=-1)
+        return pos, vel
 
     def clearances(self, pos: FloatArray) -> tuple[float, float]:
         """(clearance to the nearest solid, signed distance to the nearest radar sphere)."""
+        self._solids()
         solid = math.inf
         c, r, h = self._cyl
-        zc = [(z.center[:2], z.radius, z.height) for _, z in self.active_zones() if z.kind == "cylinder"]
-        if zc:
-            c = np.vstack([c, np.array([z[0] for z in zc], dtype=float)])
-            r = np.concatenate([r, [z[1] for z in zc]])
-            h = np.concatenate([h, [z[2] for z in zc]])
+        x, y, z = float(pos[0]), float(pos[1]), float(pos[2])
         if len(r):
-            dh = np.hypot(c[:, 0] - pos[0], c[:, 1] - pos[1]) - r
-            dz = pos[2] - h
+            dh = np.hypot(c[:, 0] - x, c[:, 1] - y) - r
+            dz = z - h
             d = np.where(dz <= 0, dh, np.hypot(np.maximum(dh, 0.0), dz))
-            solid = min(solid, float(d.min()))
-        if self.scenario.moving_obstacles:
-            mc, _ = self.moving_state()
-            d = np.linalg.norm(mc - pos, axis=1) - self.scenario.moving_radii
-            solid = min(solid, float(d.min()))
+            solid = float(d.min())
+        if len(self._mr):
+            t = self.t
+            th, thz = self._mw * t + self._mph, self._mwz * t + self._mphz
+            mx = self._mc[:, 0] + self._mab[:, 0] * np.cos(th) - x
+            my = self._mc[:, 1] + self._mab[:, 1] * np.sin(th) - y
+            mz = self._mc[:, 2] + self._maz * np.sin(thz) - z
+            solid = min(solid, float((np.sqrt(mx * mx + my * my + mz * mz) - self._mr).min()))
+        if self.scenario.prisms or self.scenario.no_fly_zones:  # buildings and no-fly zones
+            from planners.prisms import prism_clearance
+
+            solid = min(solid, float(prism_clearance(self.scenario, np.array([x, y, z]))))
         rc, rr = self._radars
-        zr = [(z.center, z.radius) for _, z in self.active_zones() if z.kind == "radar"]
-        if zr:
-            rc = np.vstack([rc, np.array([z[0] for z in zr], dtype=float)])
-            rr = np.concatenate([rr, [z[1] for z in zr]])
-        radar = float((np.linalg.norm(rc - pos, axis=1) - rr).min()) if len(rr) else math.inf
-        return solid, radar
+        if not len(rr):
+            return solid, math.inf
+        d = np.sqrt((rc[:, 0] - x) ** 2 + (rc[:, 1] - y) ** 2 + (rc[:, 2] - z) ** 2) - rr
+        return solid, float(d.min())
 
     def step(self, dt: float, pos: FloatArray, *, armed: bool, height_m: float) -> None:
         """Advance the world by ``dt`` (after the vehicle's step) and judge ``pos``."""
@@ -205,7 +248,19 @@ class World:
         if not (armed and height_m > _AIRBORNE_M):
             self._in_collision = self._in_violation = False
             return
+        # Skip the judgement while nothing can have come within the clearance: the
+        # distance to everything shrinks by at most the vehicle's and the fastest
+        # obstacle's motion per step; a zone switching on or off ends the skip.
+        step = (float(np.linalg.norm(pos - self._last_move)) if self._last_move is not None else 0.0)
+        self._last_move = np.array(pos, dtype=float)
+        self._budget -= step + self._v_obst * dt
+        k = int(np.searchsorted(self._changes, self.t, side="right"))
+        if k != self._change_index:
+            self._change_index, self._budget = k, -1.0
+        if self._budget > 0 and not (self._in_collision or self._in_violation):
+            return
         solid, radar = self.clearances(pos)
+        self._budget = min(solid - self.params.clearance_m, radar) - 1e-6
         self.min_clearance_m = min(self.min_clearance_m, solid)
         hit = solid <= 0.0
         close = not hit and (solid < self.params.clearance_m or radar < 0.0)

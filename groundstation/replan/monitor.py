@@ -1,0 +1,237 @@
+"""The in-flight loop: watch, predict, replan, gate, upload, continue; hold when stuck.
+
+:class:`ReplanMonitor` runs beside :func:`groundstation.pipeline.vehicle.fly` on the same
+connected :class:`groundstation.link.Vehicle`. Every message from the vehicle goes into
+its :class:`~groundstation.replan.knowledge.Knowledge` (from inside the datagram callback,
+so nothing is read before it arrives); every ``check_s`` (and at once when something new
+is heard) the remaining route is timed and checked
+(:mod:`groundstation.replan.predict`). A conflict within the horizon starts a replan
+(:func:`groundstation.replan.replanner.replan`, in a worker thread so the link keeps
+running) from the vehicle's position a lead time ahead; the new mission is uploaded with
+the mission protocol and started from the lead point (MISSION_START from that item,
+which is how our emulator and PX4 take a new current item in flight). No route within
+the conflict's time: the vehicle is commanded to hold, and replanning retries from
+where it holds.
+
+Each replan is a :class:`ReplanRecord` (cause, timings on both clocks, the old and the
+new route) in :attr:`ReplanMonitor.records`, and goes to ``on_record`` as it is made.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from groundstation.replan.knowledge import Knowledge
+from groundstation.replan.predict import Conflict, ReplanParams, first_conflict, timed_samples
+from groundstation.replan.replanner import Route, replan, route_of, static_part
+from planners.scenario import Scenario
+
+FloatArray = NDArray[np.float64]
+#: How often the remaining route is checked without news (wall seconds): 10 Hz, the
+#: rate of the vehicle's position reports.
+CHECK_S = 0.1
+
+
+@dataclass(frozen=True, kw_only=True, eq=False)
+class ReplanRecord:
+    """One replan: why, how long it took, what it replaced with what."""
+
+    outcome: str  # "replanned" | "hold" | "resumed" | "failed"
+    cause: str
+    reason: str  # why no route was found ("" when one was)
+    how: str  # "detour" | "goal" | ""
+    reveal_wall_s: float  # the report that revealed the conflict
+    reveal_sim_s: float
+    detect_wall_s: float
+    accepted_wall_s: float  # the vehicle accepted the new mission and its start (nan: none)
+    accepted_sim_s: float
+    plan_s: float
+    gate_s: float
+    upload_s: float
+    old_route: FloatArray
+    new_route: FloatArray | None
+
+    @property
+    def latency_wall_s(self) -> float:
+        return self.accepted_wall_s - self.reveal_wall_s
+
+    @property
+    def latency_sim_s(self) -> float:
+        return self.accepted_sim_s - self.reveal_sim_s
+
+    def line(self) -> str:
+        if self.outcome in ("replanned", "resumed"):
+            return (f"replan ({self.cause}): {self.how} of {0 if self.new_route is None else len(self.new_route)} waypoints, "
+                    f"accepted {self.latency_wall_s:.2f} s after the report ({self.latency_sim_s:.1f} s "
+                    f"vehicle time; plan {self.plan_s:.2f} s, gate {self.gate_s:.2f} s, upload "
+                    f"{self.upload_s:.2f} s)")
+        return f"replan ({self.cause}): {self.outcome}: {self.reason}"
+
+
+class ReplanMonitor:
+    """Replanning for one flight of ``mission`` over ``scenario`` (its static part only)."""
+
+    def __init__(self, vehicle: Any, scenario: Scenario, mission: Any, *, params: ReplanParams | None = None,
+                 rng: np.random.Generator, on_record: Callable[[ReplanRecord], None] | None = None) -> None:
+        self.vehicle = vehicle
+        self.static = static_part(scenario)
+        self.params = params or ReplanParams()
+        self.rng = rng
+        self.on_record = on_record
+        self.knowledge = Knowledge(home=scenario.home)
+        self.route: Route = route_of(self.static, mission)
+        self.records: list[ReplanRecord] = []
+        self.holding = False
+        self._news = asyncio.Event()
+        self._latency_s = self.params.expected_latency_s
+        self._last_replan_sim = -float("inf")
+        self._last_try_wall = -float("inf")
+        self._hold_cause: Conflict | None = None
+        self._uploading = False
+        #: item counts the vehicle may report for a while after an upload (MISSION_CURRENT
+        #: comes at 1 Hz: the old count can follow the new mission's acceptance)
+        self._either: tuple[int, ...] = ()
+        self._either_until = 0.0
+
+    @property
+    def total(self) -> int:
+        """Items of the mission the vehicle should hold now (for the flight's check); while
+        an upload runs, whatever the vehicle reports (the old list or the new one)."""
+        said = int(self.vehicle.telemetry.status.mission.total)
+        if self._uploading or (said in self._either and time.monotonic() < self._either_until):
+            return said
+        return len(self.route.mission.items)
+
+    # -- message intake (the datagram callback) ----------------------------------------
+    def _on_message(self, msg: Any) -> None:
+        if self.knowledge.update(msg, time.monotonic()) is not None:
+            self._news.set()
+
+    # -- the loop ---------------------------------------------------------------------
+    async def run(self, stop: asyncio.Event | None = None) -> None:
+        """Monitor until cancelled (or ``stop`` is set)."""
+        with self.vehicle.conn.handler(self._on_message):
+            while stop is None or not stop.is_set():
+                with contextlib.suppress(asyncio.TimeoutError):
+                    await asyncio.wait_for(self._news.wait(), CHECK_S)
+                self._news.clear()
+                await self.step()
+
+    def vehicle_state(self) -> tuple[FloatArray, float] | None:
+        """The vehicle's local position extrapolated to now, and its clock now."""
+        from missions.convert import geodetic_to_enu
+
+        s = self.vehicle.telemetry.status
+        if s.position is None:
+            return None
+        p = s.position
+        pos = np.asarray(geodetic_to_enu(self.static.home, p.lat_deg, p.lon_deg, p.alt_amsl_m),
+                         dtype=float).reshape(3)
+        now = time.monotonic()
+        age = max(now - s.t, 0.0) * self.knowledge.rate
+        vel = np.array([p.ve_mps, p.vn_mps, -p.vd_mps])
+        return pos + vel * min(age, 1.0), self.knowledge.sim_now(now)
+
+    async def step(self) -> None:
+        """One check (and, when due, one replan); public for tests."""
+        s = self.vehicle.telemetry.status
+        self.knowledge.forget_stale(time.monotonic(), self.params.track_timeout_s)
+        if not s.armed or s.landed in ("on_ground", "landing"):
+            return
+        if not self.holding and (s.mode or "").lower() not in ("mission", "auto"):  # PX4, ArduPilot
+            return
+        state = self.vehicle_state()
+        if state is None:
+            return
+        pos, now_sim = state
+        remaining = self.route.remaining(s.mission.current, pos)
+        if self.holding:
+            if time.monotonic() - self._last_try_wall < self.params.retry_s:
+                return
+            await self._replan(pos, now_sim, remaining, self._hold_cause, resume=True)
+            return
+        pts, tau = timed_samples(remaining, self.static.vehicle, spacing_m=self.params.spacing_m,
+                                 horizon_s=self.params.horizon_s)
+        c = first_conflict(pts, tau, now_sim, self.knowledge, self.params)
+        if c is None or now_sim - self._last_replan_sim < self.params.replan_interval_s:
+            return
+        await self._replan(pos, now_sim, remaining, c, resume=False)
+
+    async def _replan(self, pos: FloatArray, now_sim: float, remaining: FloatArray, c: Conflict | None,
+                      *, resume: bool) -> None:
+        detect = time.monotonic()
+        self._last_try_wall = detect
+        lead_s = 0.0 if resume else max(self.params.lead_s, self._latency_s * self.knowledge.rate * 1.5)
+        out = await asyncio.to_thread(
+            replan, self.static, self.knowledge, now_sim=now_sim, vehicle_pos=pos, remaining=remaining,
+            conflict=c, params=self.params, lead_s=lead_s, lands=self.route.lands, rng=self.rng)
+        cause = c.describe() if c is not None else "holding"
+        reveal_w = c.reveal_wall_s if c is not None else detect
+        reveal_s = c.reveal_sim_s if c is not None else now_sim
+        nan = float("nan")
+        if not out.ok or out.check is None:
+            if not self.holding:
+                with contextlib.suppress(Exception):
+                    await self.vehicle.action.hold()
+                self.holding, self._hold_cause = True, c
+                self._record("hold", cause, out.reason, "", reveal_w, reveal_s, detect, nan, nan, out, 0.0,
+                             remaining, None)
+            return
+        t0 = time.monotonic()
+        items = list(out.check.mission.items)
+        self._uploading = True
+        self._either = (len(self.route.mission.items), len(items))
+        try:
+            await self.vehicle.mission.upload(items, verify=False)
+            self.route = route_of(self.static, out.check.mission)
+        finally:
+            self._uploading = False
+            self._either_until = time.monotonic() + 3.0
+        last = len(items) - 1
+        await self.vehicle.action.start_mission(out.first_seq, last)
+        accepted = time.monotonic()
+        self._latency_s = max(self._latency_s, accepted - detect)
+        self._last_replan_sim = now_sim
+        self.holding, self._hold_cause = False, None
+        self._record("resumed" if resume else "replanned", cause, "", out.how, reveal_w, reveal_s, detect,
+                     accepted, self.knowledge.sim_now(accepted), out, accepted - t0, remaining, out.path)
+
+    def _record(self, outcome: str, cause: str, reason: str, how: str, reveal_w: float, reveal_s: float,
+                detect: float, acc_w: float, acc_s: float, out: Any, upload_s: float, old: FloatArray,
+                new: FloatArray | None) -> None:
+        rec = ReplanRecord(outcome=outcome, cause=cause, reason=reason, how=how, reveal_wall_s=reveal_w,
+                           reveal_sim_s=reveal_s, detect_wall_s=detect, accepted_wall_s=acc_w,
+                           accepted_sim_s=acc_s, plan_s=out.plan_s, gate_s=out.gate_s, upload_s=upload_s,
+                           old_route=old, new_route=new)
+        self.records.append(rec)
+        if self.on_record is not None:
+            self.on_record(rec)
+
+
+def warm_up(scenario: Scenario) -> None:
+    """Import and exercise the planner and the gate once before the flight (the first
+    flyability check imports python-control: tens of seconds on a cold, busy machine)."""
+    from groundstation.pipeline.checks import check_mission
+    from missions.convert import path_to_mission
+    from missions.mission import Mission
+    from planners.plan import planner_info
+
+    sc = static_part(scenario)
+    planner_info("fpapf" if sc.kind == "obstacles" else "ahapso")
+    a = np.array(sc.start, dtype=float)
+    a[2] = max(a[2], 10.0)
+    b = a + np.array([10.0, 0.0, 0.0])
+    path = np.clip(np.vstack([a, b]), sc.bounds.lo, sc.bounds.hi)
+    try:
+        m: Mission = path_to_mission(sc, path)
+        check_mission(m, scenario=sc, path=path, rng=np.random.default_rng(0), controllers=("elqr",))
+    except Exception:  # a warm-up only: the real check reports its own errors
+        pass

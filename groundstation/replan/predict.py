@@ -1,0 +1,203 @@
+"""Conflicts of the remaining route with what is known (pure functions, no sockets).
+
+The remaining route (the vehicle's position, then the mission's position items from the
+current one on) is timed at the vehicle's speeds: each leg takes the longer of its
+horizontal length at cruise speed and its climb or descent at the climb / descent rate
+(as :func:`groundstation.pipeline.checks.estimate_flight_s`). Samples every
+``spacing_m`` along it, up to the horizon, are tested against
+
+* every known zone, inflated by ``margin_m``: a cylinder below its top plus the margin,
+  a radar sphere;
+* every track, extrapolated linearly with its velocity to the time the vehicle gets
+  there, inside ``traffic_radius_m + margin_m + margin_growth_mps * age``, where
+  ``age`` is how far the extrapolation reaches beyond the track's last report: a
+  moving obstacle that turns (Env 4's ellipses) leaves its straight line, more the
+  further ahead one looks.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from groundstation.replan.knowledge import Knowledge
+from planners.scenario import VehicleLimits
+
+FloatArray = NDArray[np.float64]
+
+
+@dataclass(frozen=True, kw_only=True)
+class ReplanParams:
+    """Monitor and replanner settings (CLI: ``--horizon``, ``--margin``).
+
+    horizon_s
+        How far ahead (vehicle seconds) conflicts are looked for and acted on: 20 s,
+        four times the ~5 s a multicopter at 5 m/s needs to brake, replan and turn with
+        a wall-clock second of replanning at speed-up 1 to spare.
+    margin_m
+        Clearance added to every known zone and track: 3 m (the emulator's violation
+        limit of 1 m plus 2 m of GNSS and tracking error).
+    margin_growth_mps
+        Growth of a track's margin per second of extrapolation: 1.5 m/s. A target on
+        Env 4's ellipses (3 m/s on a 15 m radius, 0.6 m/s^2 centripetal) leaves its
+        tangent by 0.3 t^2 m: within 1.5 t for the 5 s that matter before the next
+        reports correct the line.
+    traffic_radius_m
+        Size assumed for an ADS-B target (ADS-B carries none): 8 m, Env 4's largest.
+    lead_s
+        Shortest lead (vehicle seconds) between the replan's start and the vehicle: 2 s.
+        The lead used is the longer of this and the expected latency times the
+        vehicle's clock rate (speed-up).
+    expected_latency_s
+        Wall seconds a replan is expected to take until accepted (first guess; the
+        monitor then uses the longest seen): 0.6 s.
+    spacing_m
+        Sample spacing along the route: 1 m.
+    planner
+        None: FPAPF for obstacle fields, AHAPSO (the terrain planner) for terrain.
+    terrain_iterations
+        Terrain planner iterations per replan: 60 of the paper's 300 (replanning has
+        about a second).
+    fpapf_pop, fpapf_iterations, fpapf_step_m
+        FPAPF's inner swarm (20 particles, 4 iterations, against the paper's 40 and 8)
+        and step (3 m against 1.5 m): the paper's setting takes 1.8 s on env3's detour
+        on this machine, this 0.7 s, for a path 0.1 % longer.
+    replan_interval_s
+        Shortest time between two replans (vehicle seconds): 1 s.
+    retry_s
+        While holding, try again this often (wall seconds): 0.5 s.
+    track_timeout_s
+        Forget a track not heard for this long (wall seconds): 5 s.
+    """
+
+    horizon_s: float = 20.0
+    margin_m: float = 3.0
+    margin_growth_mps: float = 1.5
+    traffic_radius_m: float = 8.0
+    lead_s: float = 2.0
+    expected_latency_s: float = 0.6
+    spacing_m: float = 1.0
+    planner: str | None = None
+    terrain_iterations: int = 60
+    fpapf_pop: int = 20
+    fpapf_iterations: int = 4
+    fpapf_step_m: float = 3.0
+    replan_interval_s: float = 1.0
+    retry_s: float = 0.5
+    track_timeout_s: float = 5.0
+
+    def __post_init__(self) -> None:
+        for name in ("horizon_s", "traffic_radius_m", "lead_s", "expected_latency_s", "spacing_m",
+                     "replan_interval_s", "retry_s", "track_timeout_s"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v > 0):
+                raise ValueError(f"{name} must be a positive number, got {v}")
+        for name in ("margin_m", "margin_growth_mps"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v >= 0):
+                raise ValueError(f"{name} must be >= 0, got {v}")
+        if self.terrain_iterations < 1 or self.fpapf_pop < 2 or self.fpapf_iterations < 1:
+            raise ValueError("terrain_iterations and fpapf_iterations must be >= 1, fpapf_pop >= 2")
+        if not (math.isfinite(self.fpapf_step_m) and self.fpapf_step_m > 0):
+            raise ValueError("fpapf_step_m must be > 0")
+
+
+@dataclass(frozen=True, kw_only=True)
+class Conflict:
+    """Where and when the route meets something known."""
+
+    what: str  # "traffic" | "zone"
+    ident: int  # ICAO address or zone id
+    tau_s: float  # vehicle seconds from now
+    point: tuple[float, float, float]
+    reveal_wall_s: float  # reception of the report this prediction rests on
+    reveal_sim_s: float
+
+    def describe(self) -> str:
+        kind = f"traffic {self.ident:06X}" if self.what == "traffic" else f"zone {self.ident}"
+        x, y, z = self.point
+        return f"{kind} in {self.tau_s:.1f} s near ({x:.0f}, {y:.0f}, {z:.0f})"
+
+
+def leg_times(route: FloatArray, limits: VehicleLimits, speed_mps: float | None = None) -> FloatArray:
+    """Seconds per leg of ``route`` (m, 3): (m - 1,)."""
+    d = np.diff(np.asarray(route, dtype=float), axis=0)
+    horiz = np.hypot(d[:, 0], d[:, 1]) / (speed_mps or limits.cruise_speed_mps)
+    vert = np.where(d[:, 2] > 0, d[:, 2] / limits.climb_rate_mps, -d[:, 2] / limits.descent_rate_mps)
+    return np.maximum(horiz, vert)
+
+
+def timed_samples(route: FloatArray, limits: VehicleLimits, *, spacing_m: float, horizon_s: float,
+                  speed_mps: float | None = None) -> tuple[FloatArray, FloatArray]:
+    """Points (n, 3) every ``spacing_m`` along ``route`` and their times (n,) from its
+    first point, up to ``horizon_s``."""
+    r = np.asarray(route, dtype=float)
+    if len(r) < 2:
+        return r[:1].copy(), np.zeros(min(len(r), 1))
+    dt = leg_times(r, limits, speed_mps)
+    length = np.linalg.norm(np.diff(r, axis=0), axis=1)
+    t_start = np.concatenate([[0.0], np.cumsum(dt)])
+    n_per = np.maximum(np.ceil(length / spacing_m).astype(int), 1)
+    leg = np.repeat(np.arange(len(dt)), n_per)
+    u = np.concatenate([np.arange(k) / k for k in n_per])
+    pts = r[leg] + u[:, None] * (r[leg + 1] - r[leg])
+    tau = t_start[leg] + u * dt[leg]
+    pts, tau = np.vstack([pts, r[-1:]]), np.concatenate([tau, t_start[-1:]])
+    keep = tau <= horizon_s
+    return pts[keep], tau[keep]
+
+
+def first_conflict(points: FloatArray, tau: FloatArray, now_sim: float, knowledge: Knowledge,
+                   params: ReplanParams) -> Conflict | None:
+    """The earliest sample of the timed route that meets a known zone or track."""
+    best: Conflict | None = None
+    if len(points) == 0:
+        return None
+    m = params.margin_m
+    for kz in knowledge.zones.values():
+        z = kz.zone
+        if z.kind == "cylinder":
+            dh = np.hypot(points[:, 0] - z.center[0], points[:, 1] - z.center[1])
+            bad = (dh < z.radius + m) & (points[:, 2] < z.height + m)
+        else:
+            bad = np.linalg.norm(points - np.asarray(z.center), axis=1) < z.radius + m
+        if bad.any():
+            k = int(np.argmax(bad))
+            if best is None or tau[k] < best.tau_s:
+                best = Conflict(what="zone", ident=kz.ident, tau_s=float(tau[k]),
+                                point=_tuple(points[k]), reveal_wall_s=kz.wall_s, reveal_sim_s=kz.sim_s)
+    for tr in knowledge.tracks.values():
+        at = now_sim + tau
+        pred = tr.predict(at)
+        reach = params.traffic_radius_m + m + params.margin_growth_mps * np.maximum(at - tr.sim_s, 0.0)
+        bad = np.linalg.norm(points - pred, axis=1) < reach
+        if bad.any():
+            k = int(np.argmax(bad))
+            if best is None or tau[k] < best.tau_s:
+                best = Conflict(what="traffic", ident=tr.icao, tau_s=float(tau[k]),
+                                point=_tuple(points[k]), reveal_wall_s=tr.wall_s, reveal_sim_s=tr.sim_s)
+    return best
+
+
+def point_at_time(route: FloatArray, limits: VehicleLimits, t_s: float,
+                  speed_mps: float | None = None) -> tuple[FloatArray, int]:
+    """Where the vehicle is ``t_s`` after the route's first point, and the index of the
+    route vertex it flies towards then (len(route) when at the end)."""
+    r = np.asarray(route, dtype=float)
+    if len(r) < 2 or t_s <= 0:
+        return r[0].copy(), 1
+    dt = leg_times(r, limits, speed_mps)
+    ends = np.cumsum(dt)
+    k = int(np.searchsorted(ends, t_s))
+    if k >= len(dt):
+        return r[-1].copy(), len(r)
+    t0 = ends[k] - dt[k]
+    u = (t_s - t0) / dt[k] if dt[k] > 0 else 1.0
+    return r[k] + u * (r[k + 1] - r[k]), k + 1
+
+
+def _tuple(p: FloatArray) -> tuple[float, float, float]:
+    return (float(p[0]), float(p[1]), float(p[2]))

@@ -1,0 +1,247 @@
+"""A new route around what became known, as a gated mission (no sockets).
+
+:func:`replan` starts from the vehicle's predicted position a lead time ahead on its
+current route and plans to the mission's goal with the scenario's planner (FPAPF for
+obstacle fields, AHAPSO for terrain: ``planners.plan``), on the scenario's static part
+plus what is known: zones inflated by the margin, and each track as a row of cylinders
+along its extrapolated line (the times it may be there within the horizon, radius
+growing with the extrapolation). The planners take no initial path, so the warm start is
+the remaining route itself: first it plans only the detour from the lead point to the
+first vertex of the remaining route beyond the conflict and keeps the rest of the route;
+only if that fails does it plan to the goal.
+
+A candidate is accepted when the timed route has no predicted conflict within the
+horizon (:func:`groundstation.replan.predict.first_conflict`) and the pipeline's gate
+(:func:`groundstation.pipeline.checks.gate`, mission reasons: legs, band, flyability)
+passes it on the static scenario plus the known zones. Anything else is a failure with
+its reason; the monitor then holds the vehicle.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, replace
+
+import numpy as np
+from numpy.typing import NDArray
+
+from groundstation.pipeline.checks import MissionCheck, check_mission, gate
+from groundstation.replan.knowledge import Knowledge
+from groundstation.replan.predict import (
+    Conflict,
+    ReplanParams,
+    first_conflict,
+    point_at_time,
+    timed_samples,
+)
+from missions.items import Cmd
+from missions.mission import Mission
+from planners.scenario import Cylinder, Radar, Scenario
+
+FloatArray = NDArray[np.float64]
+_TRACK_STEP_S = 2.0  # one cylinder per 2 s of a track's extrapolated line
+#: The gate's flyability check in flight runs ELQR only: the gate passes a path one
+#: controller flies, ELQR is the fastest of the three (0.15 s on env3 against LQR's 0.7 s)
+#: and the one that flies the sharp first turn of a replan from rest (PID exceeds its 2 m
+#: tracking error there); the pre-flight gate still runs all three.
+GATE_CONTROLLERS = ("elqr",)
+
+
+@dataclass(frozen=True, kw_only=True, eq=False)
+class Route:
+    """A mission's position items as a local polyline (landing excluded)."""
+
+    mission: Mission
+    seqs: tuple[int, ...]  # mission seq of each point
+    points: FloatArray  # (k, 3)
+    lands: bool
+
+    def remaining(self, current_seq: int, pos: FloatArray) -> FloatArray:
+        """The vehicle's position, then the points from the current item on."""
+        j = next((k for k, s in enumerate(self.seqs) if s >= current_seq), len(self.seqs))
+        tail = self.points[j:] if j < len(self.points) else self.points[-1:]
+        return np.vstack([np.asarray(pos, dtype=float)[None], tail])
+
+
+def route_of(scenario: Scenario, mission: Mission) -> Route:
+    """The route of ``mission`` in ``scenario``'s frame."""
+    from missions.convert import geodetic_to_enu, items_to_amsl
+
+    nav = [it for it in mission.items if it.command in (Cmd.NAV_TAKEOFF, Cmd.NAV_WAYPOINT)]
+    nav = [replace(it, x=mission.home[0], y=mission.home[1])
+           if it.command == Cmd.NAV_TAKEOFF and it.x == 0 and it.y == 0 else it for it in nav]
+    g = items_to_amsl(scenario, mission, tuple(nav)) if nav else np.zeros((0, 3))
+    pts = (np.asarray(geodetic_to_enu(scenario.home, g[:, 0], g[:, 1], g[:, 2]), dtype=float).reshape(-1, 3)
+           if len(g) else np.zeros((0, 3)))
+    return Route(mission=mission, seqs=tuple(int(it.seq) for it in nav), points=pts,
+                 lands=any(it.command == Cmd.NAV_LAND for it in mission.items))
+
+
+def static_part(scenario: Scenario) -> Scenario:
+    """What the ground station may know before take-off: no moving obstacles, no timed zones."""
+    return scenario.with_zones((), moving=False)
+
+
+def gate_scenario(static: Scenario, knowledge: Knowledge) -> Scenario:
+    """The static scenario plus the known zones (the gate's world)."""
+    return static.with_zones(tuple(kz.zone for kz in knowledge.zones.values()), moving=False)
+
+
+def planning_scenario(static: Scenario, knowledge: Knowledge, *, now_sim: float, start: FloatArray,
+                      goal: FloatArray, params: ReplanParams) -> Scenario:
+    """The static scenario plus inflated zones and swept tracks, for the planner."""
+    m = params.margin_m
+    cyl: list[Cylinder] = []
+    rad: list[Radar] = []
+    for kz in knowledge.zones.values():
+        z = kz.zone
+        if z.kind == "cylinder":
+            cyl.append(Cylinder(center=(z.center[0], z.center[1]), radius=z.radius + m, height=z.height + m))
+        else:
+            rad.append(Radar(center=z.center, radius=z.radius + m))
+    ends = np.array([start, goal], dtype=float)
+    for tr in knowledge.tracks.values():
+        for tau in np.arange(0.0, params.horizon_s + 1e-9, _TRACK_STEP_S):
+            c = tr.predict(now_sim + tau)
+            r = params.traffic_radius_m + m + params.margin_growth_mps * max(now_sim + tau - tr.sim_s, 0.0)
+            top = float(c[2]) + r
+            near = (np.hypot(ends[:, 0] - c[0], ends[:, 1] - c[1]) <= r) & (ends[:, 2] <= top)
+            if top > 0 and not near.any():  # never wall in the start or the goal
+                cyl.append(Cylinder(center=(float(c[0]), float(c[1])), radius=float(r), height=top))
+    return replace(static, obstacles=static.obstacles + tuple(cyl), radars=static.radars + tuple(rad),
+                   start=_t3(start), goal=_t3(goal))
+
+
+@dataclass(frozen=True, kw_only=True, eq=False)
+class ReplanOutcome:
+    """A replan's answer: the new route and its gated mission, or why there is none."""
+
+    ok: bool
+    reason: str
+    path: FloatArray | None = None  # the route flown from now: vehicle, lead point, ...
+    check: MissionCheck | None = None
+    first_seq: int = 0  # the item to set current after the upload
+    how: str = ""  # "detour" (warm start, rejoining the route) | "goal"
+    plan_s: float = 0.0  # wall seconds in the planner
+    gate_s: float = 0.0  # wall seconds in check_mission + gate
+
+
+def replan(static: Scenario, knowledge: Knowledge, *, now_sim: float, vehicle_pos: FloatArray,
+           remaining: FloatArray, conflict: Conflict | None, params: ReplanParams, lead_s: float,
+           lands: bool, rng: np.random.Generator) -> ReplanOutcome:
+    """Plan from the vehicle's position ``lead_s`` ahead on ``remaining`` to its end."""
+    lim = static.vehicle
+    goal = np.asarray(remaining[-1], dtype=float)
+    lead_t = min(lead_s, 0.5 * conflict.tau_s) if conflict is not None else lead_s
+    lead, nxt = point_at_time(remaining, lim, lead_t)
+    t_lead = float(lead_t)
+    tries: list[tuple[str, FloatArray, FloatArray]] = []
+    if conflict is not None:
+        rejoin = _rejoin(remaining, nxt, conflict, knowledge, now_sim, params, static)
+        if rejoin is not None:
+            k = rejoin
+            tries.append(("detour", remaining[k], remaining[k + 1:]))
+    tries.append(("goal", goal, np.zeros((0, 3))))
+    reasons = []
+    t_plan = t_gate = 0.0
+    for how, target, tail in tries:
+        if np.linalg.norm(target - lead) < 1e-6:
+            continue
+        t0 = time.perf_counter()
+        path, why = _plan(static, knowledge, now_sim + t_lead, lead, target, params, rng)
+        t_plan += time.perf_counter() - t0
+        if path is None:
+            reasons.append(f"{how}: {why}")
+            continue
+        head = [vehicle_pos[None]] if np.linalg.norm(lead - vehicle_pos) > 0.5 else []
+        full = np.vstack(head + [path, tail]) if len(tail) else np.vstack(head + [path])
+        pts, tau = timed_samples(full, lim, spacing_m=params.spacing_m, horizon_s=params.horizon_s)
+        c = first_conflict(pts, tau, now_sim, knowledge, params)
+        if c is not None:
+            reasons.append(f"{how}: the new route meets {c.describe()}")
+            continue
+        t0 = time.perf_counter()
+        chk, why = _gate(static, knowledge, full, lands, rng)
+        t_gate += time.perf_counter() - t0
+        if chk is None:
+            reasons.append(f"{how}: {why}")
+            continue
+        # items: takeoff (full[0]), speed, waypoints full[1:]...: fly on from full[1]
+        first = next(i for i, it in enumerate(chk.mission.items) if it.command == Cmd.NAV_WAYPOINT)
+        return ReplanOutcome(ok=True, reason="", path=full, check=chk, first_seq=first, how=how,
+                             plan_s=t_plan, gate_s=t_gate)
+    return ReplanOutcome(ok=False, reason="; ".join(reasons) or "nothing to plan", plan_s=t_plan,
+                         gate_s=t_gate)
+
+
+def _rejoin(remaining: FloatArray, nxt: int, conflict: Conflict, knowledge: Knowledge, now_sim: float,
+            params: ReplanParams, static: Scenario) -> int | None:
+    """Index of the first vertex after the conflict the route may rejoin (not the last one)."""
+    from groundstation.replan.predict import leg_times
+
+    t = np.concatenate([[0.0], np.cumsum(leg_times(remaining, static.vehicle))])
+    for k in range(max(nxt, 1), len(remaining) - 1):
+        if t[k] <= conflict.tau_s:
+            continue
+        if first_conflict(remaining[k:k + 1], t[k:k + 1], now_sim, knowledge, params) is None:
+            return k
+    return None
+
+
+def _plan(static: Scenario, knowledge: Knowledge, at_sim: float, start: FloatArray, goal: FloatArray,
+          params: ReplanParams, rng: np.random.Generator) -> tuple[FloatArray | None, str]:
+    from planners.obstacle_planners.fpapf import FPAPFParams
+    from planners.plan import plan
+    from planners.terrain_planner import TerrainPlannerParams
+
+    lo, hi = static.bounds.lo, static.bounds.hi  # the geodetic round trip may leave 1e-9 m out
+    start, goal = np.clip(start, lo, hi), np.clip(goal, lo, hi)
+    sc = planning_scenario(static, knowledge, now_sim=at_sim, start=start, goal=goal, params=params)
+    if not (bool(sc.bounds.contains(start)) and bool(sc.bounds.contains(goal))):
+        return None, "the lead point or the goal is outside the scenario's bounds"
+    name = params.planner or ("fpapf" if sc.kind == "obstacles" else "ahapso")
+    p: object = None
+    if sc.kind == "terrain" and name == "ahapso":
+        p = TerrainPlannerParams(max_iter=params.terrain_iterations)
+    elif name == "fpapf":
+        p = FPAPFParams(pop_size=params.fpapf_pop, pso_iter=params.fpapf_iterations,
+                        max_step_m=params.fpapf_step_m, reach_m=max(8.0, 2 * params.fpapf_step_m))
+    try:
+        r = plan(sc, name, params=p, rng=rng)
+    except ValueError as e:
+        return None, str(e)
+    if r.status != "exact" or not r.metrics.get("success", True):
+        return None, f"{name} found no path ({r.reason or r.status})"
+    return np.asarray(r.path, dtype=float), ""
+
+
+def _gate(static: Scenario, knowledge: Knowledge, path: FloatArray, lands: bool,
+          rng: np.random.Generator) -> tuple[MissionCheck | None, str]:
+    from groundstation.pipeline.build import BuildOptions, build_mission, mission_options
+    from groundstation.pipeline.errors import PipelineError
+
+    sc = gate_scenario(static, knowledge)
+    opts = BuildOptions(mission=mission_options(frame="amsl", end="land" if lands else "rtl"), fence=False)
+    try:
+        built = build_mission(sc, path, opts, source="replan")
+        chk = check_mission(built.mission, scenario=sc, path=built.path, rng=rng, controllers=GATE_CONTROLLERS,
+                            source="replan")
+    except PipelineError as e:
+        return None, str(e)
+    v = gate(chk, stage="upload")
+    if not v.allowed:
+        return None, v.refusal()
+    return chk, ""
+
+
+def _t3(p: FloatArray) -> tuple[float, float, float]:
+    return (float(p[0]), float(p[1]), float(p[2]))
+
+
+def route_length(path: FloatArray) -> float:
+    p = np.asarray(path, dtype=float)
+    return float(np.linalg.norm(np.diff(p, axis=0), axis=1).sum()) if len(p) > 1 else 0.0
+
+
+__all__ = ["ReplanOutcome", "Route", "gate_scenario", "planning_scenario", "replan", "route_length",
+           "route_of", "static_part"]
