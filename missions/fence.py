@@ -7,6 +7,14 @@ cylinder would breach its exclusion circle, so cylinders the path passes over (i
 horizontal projection comes within the circle) get no circle and are listed in
 :attr:`FenceResult.overflown`.
 
+Prisms (buildings) and no-fly zones get one exclusion polygon each (their exterior
+ring, ``NAV_FENCE_POLYGON_VERTEX_EXCLUSION``, ``param1`` = the vertex count; a courtyard
+is excluded with its building, as a fence polygon has no holes), by the same rule:
+footprints the path's ground track meets (it flies over a building, or over or under a
+zone's band) are left out and listed in :attr:`FenceResult.overflown_polygons`, indices
+into ``planners.prisms.prism_set`` (prisms first, then zones). The footprint is widened
+by ``margin_m`` (shapely's mitred buffer, which contains the round one).
+
 Items use frame GLOBAL (0) as QGroundControl and MAVSDK write fences; rally points
 use GLOBAL_RELATIVE_ALT (3), altitude above the mission's home.
 """
@@ -56,10 +64,12 @@ class FenceOptions:
 
 @dataclass(frozen=True, kw_only=True)
 class FenceResult:
-    """Fence items (seq 0..n-1) and the indices of cylinders left out as overflown."""
+    """Fence items (seq 0..n-1) and the indices of cylinders (and of prisms and zones)
+    left out as overflown."""
 
     items: tuple[MissionItem, ...]
     overflown: tuple[int, ...] = field(default=())
+    overflown_polygons: tuple[int, ...] = field(default=())
 
 
 def _segment_point_distance_2d(a: FloatArray, b: FloatArray, c: FloatArray) -> FloatArray:
@@ -80,6 +90,43 @@ def overflown_cylinders(scenario: Scenario, path: ArrayLike,
         return np.zeros(len(radii), dtype=bool)
     a, b = (p[:-1], p[1:]) if len(p) > 1 else (p, p)
     return _segment_point_distance_2d(a, b, centers) < radii + margin_m
+
+
+def overflown_polygons(scenario: Scenario, path: ArrayLike, margin_m: float = 0.0) -> NDArray[np.bool_]:
+    """Boolean (n_prisms + n_zones,): the path's ground track meets the footprint (within
+    ``margin_m``)."""
+    import shapely
+
+    from planners.prisms import prism_set
+
+    ps = prism_set(scenario)
+    p = np.asarray(path, dtype=float)[:, :2]
+    if ps is None or len(p) == 0:
+        return np.zeros(0 if ps is None else len(ps), dtype=bool)
+    track = shapely.LineString(p) if len(p) > 1 and np.ptp(p, axis=0).any() else shapely.Point(p[0])
+    near: NDArray[np.bool_] = np.asarray(shapely.dwithin(track, ps.polygons, margin_m), dtype=bool)
+    return near
+
+
+def _polygon_exclusions(scenario: Scenario, keep: NDArray[np.bool_], margin_m: float) -> list[MissionItem]:
+    import shapely
+
+    from planners.prisms import prism_set
+
+    ps = prism_set(scenario)
+    if ps is None:
+        return []
+    out: list[MissionItem] = []
+    for i in np.flatnonzero(keep):
+        poly = ps.polygons[i]
+        if margin_m > 0:
+            poly = shapely.buffer(poly, margin_m, join_style="mitre", mitre_limit=10.0)
+        ring = np.asarray(poly.exterior.coords, dtype=float)[:-1]
+        lat, lon, _ = enu_to_geodetic(scenario.home, np.column_stack([ring, np.zeros(len(ring))]))
+        out += [MissionItem(seq=0, command=Cmd.NAV_FENCE_POLYGON_VERTEX_EXCLUSION, frame=Frame.GLOBAL,
+                            param1=float(len(ring)), x=float(la), y=float(lo), mission_type=MissionType.FENCE)
+                for la, lo in zip(lat, lon, strict=True)]
+    return out
 
 
 def fence_items(scenario: Scenario, *, path: ArrayLike | None = None,
@@ -114,7 +161,16 @@ def fence_items(scenario: Scenario, *, path: ArrayLike | None = None,
                             param1=float(radii[i] + opt.margin_m), x=float(lat[i]),
                             y=float(lon[i]), mission_type=MissionType.FENCE)
                 for i in np.flatnonzero(keep)]
-    return FenceResult(items=renumber(out), overflown=skipped)
+    skipped_polys: tuple[int, ...] = ()
+    n_polys = len(scenario.prisms) + len(scenario.no_fly_zones)
+    if opt.exclusions and n_polys:
+        keep_p = np.ones(n_polys, dtype=bool)
+        if path is not None:
+            over_p = overflown_polygons(scenario, path, opt.margin_m)
+            keep_p = ~over_p
+            skipped_polys = tuple(int(i) for i in np.flatnonzero(over_p))
+        out += _polygon_exclusions(scenario, keep_p, opt.margin_m)
+    return FenceResult(items=renumber(out), overflown=skipped, overflown_polygons=skipped_polys)
 
 
 def rally_items(scenario: Scenario, points: ArrayLike, *,
@@ -128,4 +184,5 @@ def rally_items(scenario: Scenario, points: ArrayLike, *,
                              mission_type=MissionType.RALLY) for k in range(len(p)))
 
 
-__all__ = ["FenceOptions", "FenceResult", "fence_items", "overflown_cylinders", "rally_items"]
+__all__ = ["FenceOptions", "FenceResult", "fence_items", "overflown_cylinders", "overflown_polygons",
+           "rally_items"]

@@ -66,7 +66,8 @@ def evaluate_cmd(
                               for k in out["stored_cost_mismatch"])
             typer.echo(f"note: stored cost differs: {diffs}")
     if strict and not out["metrics"]["success"]:
-        why = "collides" if not out["metrics"]["collision_free"] else "does not reach the goal"
+        why = ((f"collides: {out['collision']}" if out.get("collision") else "collides")
+               if not out["metrics"]["collision_free"] else "does not reach the goal")
         raise JobFailed(f"{path}: path {why}")
 
 

@@ -206,6 +206,26 @@ def _import_kml(file: Path, scenario: str | None, out: Path | None, json: bool) 
     _echo_path(sc, path, out)
 
 
+def _import_geojson(file: Path, out: Path | None, height_property: str, home_alt: float,
+                    json: bool) -> None:
+    """``uavplan import city.geojson --out city.toml``: buildings and no-fly zones."""
+    from groundstation.pipeline import PipelineError
+    from groundstation.pipeline.opening import import_geojson
+
+    if out is None:
+        fail("--out: a GeoJSON import writes a scenario; name its .toml file")
+    try:
+        sc, target = import_geojson(file, out, height_property=height_property, home_alt_m=home_alt)
+    except PipelineError as e:
+        fail(str(e))
+    if json:
+        emit_json({"file": str(file), "format": "geojson", "scenario": str(target),
+                   "prisms": len(sc.prisms), "no_fly_zones": len(sc.no_fly_zones)})
+        return
+    typer.echo(f"{printable(file)} (geojson): {len(sc.prisms)} buildings, {len(sc.no_fly_zones)} "
+               f"no-fly zones; wrote {printable(target)}")
+
+
 def import_mission(file: Path, fmt: str | None) -> tuple[str, Mission]:
     from groundstation.pipeline import PipelineError
     from groundstation.pipeline.opening import read_mission
@@ -226,11 +246,20 @@ def import_cmd(
     out: Annotated[Path | None, typer.Option(
         "--out", "-o", help="write the path as a path file (needs --scenario)")] = None,
     json: Annotated[bool, typer.Option("--json", help="JSON on stdout")] = False,
+    height_property: Annotated[str, typer.Option(
+        "--height-property", help=".geojson: the buildings' height property (m above ground)")] = "height",
+    home_alt: Annotated[float, typer.Option(
+        "--home-alt", help=".geojson: ground elevation at the start, m AMSL")] = 0.0,
 ) -> None:
     """Read a mission file back into mission items (and a path with --scenario).
 
     A ``.kml`` carries no MAVLink items: its path line becomes the path (every vertex, the
-    takeoff and landing points included)."""
+    takeoff and landing points included). A ``.geojson`` of buildings (Polygon or
+    MultiPolygon with a height) and no-fly zones (``layer = "no_fly"``) becomes a WGS84
+    scenario (``--out city.toml``)."""
+    if file.suffix.lower() == ".geojson":
+        _import_geojson(file, out, height_property, home_alt, json)
+        return
     if out is not None and scenario is None:
         fail("--out needs --scenario (the path is written in a scenario's local frame)")
     if out is not None:

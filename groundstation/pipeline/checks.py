@@ -145,6 +145,20 @@ def _where(p: np.ndarray) -> str:
     return f"({p[0]:.1f}, {p[1]:.1f}, {p[2]:.1f}) m"
 
 
+def _what_is_hit(scenario: Scenario, point: np.ndarray) -> str:
+    """``passes through building 3 ('block C4')``, ``enters no-fly zone 0``, or
+    ``hits an obstacle`` (cylinders, terrain, moving obstacles)."""
+    if scenario.prisms or scenario.no_fly_zones:
+        from planners.prisms import prism_set, solid_at
+
+        i = solid_at(scenario, point)
+        ps = prism_set(scenario)
+        if i >= 0 and ps is not None:
+            verb = "passes through" if i < ps.n_prisms else "enters"
+            return f"{verb} {ps.describe(i)}"
+    return "hits an obstacle"
+
+
 def collision_reason(scenario: Scenario, path: np.ndarray, flown: np.ndarray | None = None,
                      *, lands: bool = True) -> str:
     """``""`` or which leg of ``path`` (or of the takeoff/landing in ``flown``) collides."""
@@ -152,14 +166,14 @@ def collision_reason(scenario: Scenario, path: np.ndarray, flown: np.ndarray | N
 
     hit = first_collision(scenario, path)
     if hit is not None:
-        return f"leg {int(hit[0])} hits an obstacle near {_where(hit[1])}"
+        return f"leg {int(hit[0])} {_what_is_hit(scenario, hit[1])} near {_where(hit[1])}"
     if flown is not None and len(flown) >= 2:
         hit = first_collision(scenario, flown)
         if hit is not None:
             leg = int(hit[0])
             what = ("the takeoff climb" if leg == 0 else
                     "the landing descent" if lands and leg == len(flown) - 2 else f"flown leg {leg}")
-            return f"{what} hits an obstacle near {_where(hit[1])}"
+            return f"{what} {_what_is_hit(scenario, hit[1])} near {_where(hit[1])}"
     return ""
 
 

@@ -412,6 +412,32 @@ def evaluate_path_file(scenario: str, path_file: str | Path, *, dense: bool | No
     m = path_metrics(sc, doc.waypoints)
     stored = {k: v for k, v in doc.cost.items() if k in c}
     mismatch = sorted(k for k, v in stored.items() if not _same(v, c[k]))
+    from groundstation.pipeline.checks import collision_reason
+
+    collision = "" if m["collision_free"] else collision_reason(sc, doc.waypoints)
     return {"scenario": sc.name, "path_file": str(path_file), "file_scenario": doc.scenario,
             "planner": doc.planner, "status": doc.status, "cost": c, "metrics": m, "stored_cost": stored,
-            "stored_cost_matches": not mismatch, "stored_cost_mismatch": mismatch}
+            "stored_cost_matches": not mismatch, "stored_cost_mismatch": mismatch, "collision": collision}
+
+
+def import_geojson(path: str | Path, out: str | Path, *, height_property: str = "height",
+                   name: str | None = None, home_alt_m: float = 0.0) -> tuple[Scenario, Path]:
+    """A GeoJSON city (buildings and no-fly zones, :mod:`missions.geojson`) written as a
+    WGS84 scenario TOML; the document is validated as a scenario before anything is
+    written (atomically). Bad input is a one-line :class:`PipelineError`."""
+    import tomli_w
+
+    from groundstation.pipeline.build import write_output
+    from missions import geojson
+    from missions.scenarios import ScenarioError, scenario_from_dict
+
+    p = Path(path)
+    try:
+        opt = geojson.ImportOptions(name=name or p.stem, height_property=height_property,
+                                    home_alt_m=home_alt_m)
+        doc = geojson.loads(read_text(p), opt)
+        sc = scenario_from_dict(doc, source=str(p))
+    except (geojson.GeoJSONError, ScenarioError, ValueError) as e:
+        msg = str(e)
+        raise PipelineError(msg if msg.startswith(str(p)) else f"{p}: {msg}") from None
+    return sc, write_output(out, tomli_w.dumps(doc))
