@@ -96,17 +96,17 @@ class ReplanMonitor:
         self._last_try_wall = -float("inf")
         self._hold_cause: Conflict | None = None
         self._uploading = False
+        self._arrived: dict[tuple[int, int], float] = {}  # (route, seq) -> vehicle time at a hold point
         #: item counts the vehicle may report for a while after an upload (MISSION_CURRENT
         #: comes at 1 Hz: the old count can follow the new mission's acceptance)
-        self._either: tuple[int, ...] = ()
-        self._either_until = 0.0
+        self._recent: dict[int, float] = {}  # item count -> wall time until it is accepted
 
     @property
     def total(self) -> int:
         """Items of the mission the vehicle should hold now (for the flight's check); while
         an upload runs, whatever the vehicle reports (the old list or the new one)."""
         said = int(self.vehicle.telemetry.status.mission.total)
-        if self._uploading or (said in self._either and time.monotonic() < self._either_until):
+        if self._uploading or self._recent.get(said, -1.0) > time.monotonic():
             return said
         return len(self.route.mission.items)
 
@@ -158,8 +158,16 @@ class ReplanMonitor:
                 return
             await self._replan(pos, now_sim, remaining, self._hold_cause, resume=True)
             return
+        holds = self.route.remaining_holds(s.mission.current)
+        if 1 in holds:  # waiting at (or flying to) a hold point: what is left of the wait
+            at = float(np.linalg.norm(remaining[1] - pos)) < self.static.vehicle.acceptance_radius_m + 0.5
+            key = (id(self.route), s.mission.current)
+            if at and key not in self._arrived:
+                self._arrived[key] = now_sim
+            if key in self._arrived:
+                holds[1] = max(holds[1] - (now_sim - self._arrived[key]), 0.0)
         pts, tau = timed_samples(remaining, self.static.vehicle, spacing_m=self.params.spacing_m,
-                                 horizon_s=self.params.horizon_s)
+                                 horizon_s=self.params.horizon_s, holds=holds)
         c = first_conflict(pts, tau, now_sim, self.knowledge, self.params)
         if c is None or now_sim - self._last_replan_sim < self.params.replan_interval_s:
             return
@@ -188,13 +196,14 @@ class ReplanMonitor:
         t0 = time.monotonic()
         items = list(out.check.mission.items)
         self._uploading = True
-        self._either = (len(self.route.mission.items), len(items))
+        until = time.monotonic() + 5.0
+        self._recent[len(self.route.mission.items)] = until
         try:
             await self.vehicle.mission.upload(items, verify=False)
             self.route = route_of(self.static, out.check.mission)
         finally:
             self._uploading = False
-            self._either_until = time.monotonic() + 3.0
+            self._recent[len(items)] = time.monotonic() + 5.0
         last = len(items) - 1
         await self.vehicle.action.start_mission(out.first_seq, last)
         accepted = time.monotonic()
@@ -235,3 +244,37 @@ def warm_up(scenario: Scenario) -> None:
         check_mission(m, scenario=sc, path=path, rng=np.random.default_rng(0), controllers=("elqr",))
     except Exception:  # a warm-up only: the real check reports its own errors
         pass
+
+
+async def fly_replanning(vehicle: Any, check: Any, *, params: ReplanParams | None = None,
+                         rng: np.random.Generator,
+                         on_record: Callable[[ReplanRecord], None] | None = None,
+                         **fly_options: Any) -> tuple[Any, ReplanMonitor]:
+    """:func:`groundstation.pipeline.vehicle.fly` with a :class:`ReplanMonitor` beside it.
+
+    ``check`` is the pipeline's check of the mission (its scenario is required: the
+    static part is what the replanner plans on). Returns the flight report and the
+    monitor (its records and knowledge). A failure of the monitor ends the flight's
+    watch with that error (the vehicle keeps its last mission).
+    """
+    from groundstation.pipeline import vehicle as ops
+    from groundstation.pipeline.errors import PipelineError
+
+    if check.scenario is None:
+        raise PipelineError("--replan needs the mission's scenario (a path file, or --scenario)")
+    await asyncio.to_thread(warm_up, check.scenario)
+    mon = ReplanMonitor(vehicle, check.scenario, check.mission, params=params, rng=rng, on_record=on_record)
+    task = asyncio.ensure_future(mon.run())
+    flight = asyncio.ensure_future(ops.fly(vehicle, check, mission_total=lambda: mon.total, **fly_options))
+    try:
+        await asyncio.wait([task, flight], return_when=asyncio.FIRST_COMPLETED)
+        if task.done() and not flight.done():
+            flight.cancel()
+            task.result()  # the monitor's error
+        return await flight, mon
+    finally:
+        for t in (task, flight):
+            t.cancel()
+        for t in (task, flight):
+            with contextlib.suppress(asyncio.CancelledError, Exception):
+                await t

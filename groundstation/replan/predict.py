@@ -71,6 +71,10 @@ class ReplanParams:
         While holding, try again this often (wall seconds): 0.5 s.
     track_timeout_s
         Forget a track not heard for this long (wall seconds): 5 s.
+    waits_s
+        Against traffic, the waits at the lead point tried before any new route (vehicle
+        seconds): 2, 4, 6, 9, 12 s; a target crossing at 3 m/s clears a 22 m wide
+        conflict zone in 7 s.
     """
 
     horizon_s: float = 20.0
@@ -88,6 +92,7 @@ class ReplanParams:
     replan_interval_s: float = 1.0
     retry_s: float = 0.5
     track_timeout_s: float = 5.0
+    waits_s: tuple[float, ...] = (2.0, 4.0, 6.0, 9.0, 12.0)
 
     def __post_init__(self) -> None:
         for name in ("horizon_s", "traffic_radius_m", "lead_s", "expected_latency_s", "spacing_m",
@@ -131,21 +136,31 @@ def leg_times(route: FloatArray, limits: VehicleLimits, speed_mps: float | None 
 
 
 def timed_samples(route: FloatArray, limits: VehicleLimits, *, spacing_m: float, horizon_s: float,
-                  speed_mps: float | None = None) -> tuple[FloatArray, FloatArray]:
+                  speed_mps: float | None = None,
+                  holds: dict[int, float] | None = None) -> tuple[FloatArray, FloatArray]:
     """Points (n, 3) every ``spacing_m`` along ``route`` and their times (n,) from its
-    first point, up to ``horizon_s``."""
+    first point, up to ``horizon_s``; ``holds`` maps a vertex to the seconds the vehicle
+    waits there (samples every 0.5 s of the wait)."""
     r = np.asarray(route, dtype=float)
     if len(r) < 2:
         return r[:1].copy(), np.zeros(min(len(r), 1))
     dt = leg_times(r, limits, speed_mps)
     length = np.linalg.norm(np.diff(r, axis=0), axis=1)
-    t_start = np.concatenate([[0.0], np.cumsum(dt)])
+    wait = np.zeros(len(r))
+    for k, w in (holds or {}).items():
+        if 0 <= k < len(r):
+            wait[k] = max(float(w), 0.0)
+    # leg k starts after the waits at vertices 0..k
+    t_start = np.concatenate([[0.0], np.cumsum(dt)]) + np.cumsum(wait)
     n_per = np.maximum(np.ceil(length / spacing_m).astype(int), 1)
     leg = np.repeat(np.arange(len(dt)), n_per)
     u = np.concatenate([np.arange(k) / k for k in n_per])
     pts = r[leg] + u[:, None] * (r[leg + 1] - r[leg])
     tau = t_start[leg] + u * dt[leg]
     pts, tau = np.vstack([pts, r[-1:]]), np.concatenate([tau, t_start[-1:]])
+    for k in (int(i) for i in np.flatnonzero(wait > 0)):
+        tw = t_start[k] - wait[k] + np.arange(0.0, wait[k] + 1e-9, 0.5)
+        pts, tau = np.vstack([pts, np.repeat(r[k:k + 1], len(tw), axis=0)]), np.concatenate([tau, tw])
     keep = tau <= horizon_s
     return pts[keep], tau[keep]
 

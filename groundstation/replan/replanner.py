@@ -55,6 +55,12 @@ class Route:
     seqs: tuple[int, ...]  # mission seq of each point
     points: FloatArray  # (k, 3)
     lands: bool
+    holds: tuple[float, ...] = ()  # seconds the vehicle waits at each point (NAV_WAYPOINT param1)
+
+    def remaining_holds(self, current_seq: int) -> dict[int, float]:
+        """The waits at the vertices of :meth:`remaining` (its index 0 is the vehicle)."""
+        j = next((k for k, s in enumerate(self.seqs) if s >= current_seq), len(self.seqs))
+        return {i + 1: h for i, h in enumerate(self.holds[j:]) if h > 0}
 
     def remaining(self, current_seq: int, pos: FloatArray) -> FloatArray:
         """The vehicle's position, then the points from the current item on."""
@@ -74,7 +80,8 @@ def route_of(scenario: Scenario, mission: Mission) -> Route:
     pts = (np.asarray(geodetic_to_enu(scenario.home, g[:, 0], g[:, 1], g[:, 2]), dtype=float).reshape(-1, 3)
            if len(g) else np.zeros((0, 3)))
     return Route(mission=mission, seqs=tuple(int(it.seq) for it in nav), points=pts,
-                 lands=any(it.command == Cmd.NAV_LAND for it in mission.items))
+                 lands=any(it.command == Cmd.NAV_LAND for it in mission.items),
+                 holds=tuple(float(it.param1) if it.command == Cmd.NAV_WAYPOINT else 0.0 for it in nav))
 
 
 def static_part(scenario: Scenario) -> Scenario:
@@ -144,6 +151,27 @@ def replan(static: Scenario, knowledge: Knowledge, *, now_sim: float, vehicle_po
     tries.append(("goal", goal, np.zeros((0, 3))))
     reasons = []
     t_plan = t_gate = 0.0
+    if conflict is not None and conflict.what == "traffic" and np.linalg.norm(lead - vehicle_pos) > 0.5:
+        # Let it pass: the remaining route unchanged, with a wait at the lead point (the
+        # answer to crossing traffic that costs no length)
+        full = np.vstack([vehicle_pos[None], lead[None], remaining[nxt:]])
+        for wait_s in params.waits_s:
+            pts, tau = timed_samples(full, lim, spacing_m=params.spacing_m, horizon_s=params.horizon_s,
+                                     holds={1: wait_s})
+            if first_conflict(pts, tau, now_sim, knowledge, params) is not None:
+                continue
+            t0 = time.perf_counter()
+            chk, why = _gate(static, knowledge, full, lands, rng, hold_at={1: wait_s})
+            t_gate += time.perf_counter() - t0
+            if chk is not None:
+                first = next(i for i, it in enumerate(chk.mission.items) if it.command == Cmd.NAV_WAYPOINT)
+                return ReplanOutcome(ok=True, reason="", path=full, check=chk, first_seq=first,
+                                     how=f"wait {wait_s:g} s", plan_s=0.0, gate_s=t_gate)
+            reasons.append(f"wait: {why}")
+            break
+        else:
+            reasons.append("wait: no wait up to "
+                           f"{max(params.waits_s):g} s lets the traffic pass")
     for how, target, tail in tries:
         if np.linalg.norm(target - lead) < 1e-6:
             continue
@@ -216,7 +244,7 @@ def _plan(static: Scenario, knowledge: Knowledge, at_sim: float, start: FloatArr
 
 
 def _gate(static: Scenario, knowledge: Knowledge, path: FloatArray, lands: bool,
-          rng: np.random.Generator) -> tuple[MissionCheck | None, str]:
+          rng: np.random.Generator, hold_at: dict[int, float] | None = None) -> tuple[MissionCheck | None, str]:
     from groundstation.pipeline.build import BuildOptions, build_mission, mission_options
     from groundstation.pipeline.errors import PipelineError
 
@@ -224,6 +252,12 @@ def _gate(static: Scenario, knowledge: Knowledge, path: FloatArray, lands: bool,
     opts = BuildOptions(mission=mission_options(frame="amsl", end="land" if lands else "rtl"), fence=False)
     try:
         built = build_mission(sc, path, opts, source="replan")
+        if hold_at:  # NAV_WAYPOINT param1: hold time at waypoint k (path point k)
+            wp = [i for i, it in enumerate(built.mission.items) if it.command == Cmd.NAV_WAYPOINT]
+            items = list(built.mission.items)
+            for k, w in hold_at.items():
+                items[wp[k - 1]] = replace(items[wp[k - 1]], param1=float(w))
+            built = replace(built, mission=replace(built.mission, items=tuple(items)))
         chk = check_mission(built.mission, scenario=sc, path=built.path, rng=rng, controllers=GATE_CONTROLLERS,
                             source="replan")
     except PipelineError as e:
