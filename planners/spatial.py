@@ -110,6 +110,15 @@ class CylinderIndex:
             k = min(4 * k, n)
         return out.reshape(p.shape[:-1])
 
+    def wall_distance(self, xy: FloatArray) -> float:
+        """A lower bound on the horizontal distance from ``xy`` (2,) to every cylinder's wall
+        (exact when a wall is nearer than the ``CLEARANCE_K``-th centre minus ``r_max``)."""
+        k = min(CLEARANCE_K, self.radii.size)
+        d, idx = self.tree.query(xy, k=k)
+        d, idx = np.atleast_1d(d), np.atleast_1d(idx)
+        nearest = float((d - self.radii[idx]).min())
+        return nearest if k == self.radii.size else min(nearest, float(d[-1]) - self.r_max)
+
     def within(self, xy: FloatArray, radius: float) -> IntArray:
         """Sorted indices of the cylinders whose wall is within ``radius`` of ``xy`` (2,)
         horizontally (wall distance ``|xy - c| - r <= radius``)."""

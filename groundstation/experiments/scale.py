@@ -195,6 +195,7 @@ def run_scale(settings: ScaleSettings, *, progress: Any = None) -> ScaleReport:
         if p not in known:
             raise ExperimentInputError(f"--planners: unknown obstacle planner {p!r} (known: {', '.join(known)})")
     order = sorted(s.planners, key=lambda p: p != "fpapf")  # FPAPF first: BIT*'s budget is its time
+    _warm_up(order)
     t0 = time.perf_counter()
     if progress is not None:
         progress.start("bench scale", len(s.sizes) * s.seeds, 0)
@@ -220,6 +221,17 @@ def run_scale(settings: ScaleSettings, *, progress: Any = None) -> ScaleReport:
     if progress is not None:
         progress.close()
     return ScaleReport(s, table, all_runs, time.perf_counter() - t0)
+
+
+def _warm_up(planners: list[str]) -> None:
+    """Plan once on a small field, untimed: the first run would otherwise pay the imports
+    (OMPL, scipy.spatial: seconds on a loaded machine) as planning time."""
+    from missions.random_field import random_field
+    from planners.spatial import INDEX_MIN_CYLINDERS
+
+    sc = random_field(INDEX_MIN_CYLINDERS, rng=np.random.default_rng(0))
+    for p in planners:
+        _run(sc, p, np.random.default_rng(0), 0.1)
 
 
 @dataclass(frozen=True)

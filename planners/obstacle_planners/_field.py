@@ -216,8 +216,9 @@ class ObstacleField:
                        heights=self.heights[keep], index=None)
 
     def clip(self, p: FloatArray) -> FloatArray:
-        """Keep points inside the scenario's bounds."""
-        return np.clip(p, self.lo, self.hi)
+        """Keep points inside the scenario's bounds (``np.clip``'s result at a third of its
+        call overhead, which counts: this runs on every swarm update)."""
+        return np.minimum(np.maximum(p, self.lo), self.hi)
 
 
 def segments_hit_cylinders(a: FloatArray, b: FloatArray, c: FloatArray, r: FloatArray,

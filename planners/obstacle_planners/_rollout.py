@@ -19,6 +19,7 @@ bookkeeping): ``exact`` only if the goal is reached and every leg is clear.
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -50,21 +51,35 @@ class Termination:
         Progress test: the best distance to the goal must shrink by at least
         ``min_progress_m`` (1 m) every ``window`` (40) steps, otherwise the run stops as a
         local minimum or an oscillation. 40 steps of at most 2 m is 80 m of flight.
-    max_steps
-        Step budget (2000): several times the steps a direct flight across the
-        scenario takes.
+    max_steps, max_steps_per_m
+        Step budget: the larger of ``max_steps`` (2000) and ``max_steps_per_m`` per
+        metre of the start-goal distance (0 here, so a budget given alone is exact;
+        the planners' defaults, :data:`DEFAULT_TERMINATION`, ask 2 per metre). 2000 is
+        several times the steps a direct flight across the paper's scenarios takes
+        (Env 3: 255 m, where 2 per metre is 510); the per-metre term keeps a long route
+        (8 km across 10,000 cylinders: ~2,900 steps of 2.85 m) within budget.
     """
 
     goal_radius_m: float = 1.0
     window: int = 40
     min_progress_m: float = 1.0
     max_steps: int = 2000
+    max_steps_per_m: float = 0.0
 
     def __post_init__(self) -> None:
         if not self.goal_radius_m > 0 or not self.min_progress_m > 0:
             raise ValueError("goal_radius_m and min_progress_m must be > 0")
-        if self.window < 2 or self.max_steps < 1:
-            raise ValueError("window must be >= 2 and max_steps >= 1")
+        if self.window < 2 or self.max_steps < 1 or not self.max_steps_per_m >= 0:
+            raise ValueError("window must be >= 2, max_steps >= 1 and max_steps_per_m >= 0")
+
+    def budget(self, start: FloatArray, goal: FloatArray) -> int:
+        """Steps allowed from ``start`` to ``goal``."""
+        return max(self.max_steps, math.ceil(self.max_steps_per_m * float(np.linalg.norm(goal - start))))
+
+
+def default_termination() -> Termination:
+    """The planners' default stop rules: 2000 steps, or 2 per metre of a longer route."""
+    return Termination(max_steps_per_m=2.0)
 
 
 @dataclass(frozen=True)
@@ -90,7 +105,7 @@ def rollout(field: ObstacleField, step: StepFn, term: Termination, *,
     dist = [float(np.linalg.norm(goal - q))]
     best = [dist[0]]
     reason = "step budget"
-    for k in range(term.max_steps):
+    for k in range(term.budget(q, goal)):
         if dist[-1] <= term.goal_radius_m:
             reason = ""
             break

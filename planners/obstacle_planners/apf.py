@@ -48,7 +48,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from planners.obstacle_planners._field import ObstacleField
-from planners.obstacle_planners._rollout import Termination, finish, rollout
+from planners.obstacle_planners._rollout import Termination, default_termination, finish, rollout
 from planners.plan import register_planner
 from planners.result import PlanResult
 from planners.scenario import Scenario
@@ -93,7 +93,7 @@ class APFParams:
     trap_progress_m: float = 1.0
     virtual_radius_m: float = 2.0
     max_virtual: int = 50
-    termination: Termination = field(default_factory=Termination)
+    termination: Termination = field(default_factory=default_termination)
 
     def __post_init__(self) -> None:
         for name in ("k_att", "d_star_m", "influence_m", "step_m", "virtual_radius_m",
@@ -173,7 +173,9 @@ class _APFStep:
     def force(self, q: FloatArray, t: float) -> FloatArray:
         p = self.p
         centers = np.array(self.virtual) if self.virtual else None
-        rho, away, acts = obstacle_terms(self.f, q, t, centers, p.virtual_radius_m)
+        # large fields: only the cylinders within rho0 act (the others add exactly 0)
+        fld = self.f.near(q, p.influence_m) if self.f.index is not None else self.f
+        rho, away, acts = obstacle_terms(fld, q, t, centers, p.virtual_radius_m)
         f_att = attraction(q, self.goal, p.k_att, p.d_star_m)
         if self.variant != "iapf":
             return f_att + khatib_repulsion(rho, away, acts, p.k_rep, p.influence_m)

@@ -65,7 +65,13 @@ inside the margins. What we changed, and why:
   obstacle in that radius the swarm's fitness is ``||x - q_goal||`` on the reach ball,
   minimised by ``q_t + reach_m (q_goal - q_t) / |q_goal - q_t|``; sampling it with 360
   evaluations was 80% of the plan time at Env 3's density, where ~80% of the steps see
-  no obstacle.
+  no obstacle. Every free step then points at the goal with the same length (far from
+  it, where both parts of the step are at their bounds), so the run of free steps up
+  to the point where a wall comes within that radius (``CylinderIndex.wall_distance``)
+  is taken as one leg: the same positions, without the intermediate waypoints
+  (``extra["free_steps"]`` counts the steps it stands for).
+* The rollout's step budget grows with the route (``Termination.max_steps_per_m``): at
+  10,000 cylinders the route is 8 km, over 2,000 steps of 2.85 m.
 * Shortcut candidates within ``shortcut_horizon_m`` of arc length (linear, not
   quadratic, in the path's length).
 """
@@ -83,7 +89,7 @@ from numpy.typing import NDArray
 
 from planners import prisms
 from planners.obstacle_planners._field import ObstacleField, path_clearance
-from planners.obstacle_planners._rollout import Termination, finish, rollout
+from planners.obstacle_planners._rollout import Termination, default_termination, finish, rollout
 from planners.obstacle_planners._shortcut import shortcut
 from planners.plan import register_planner
 from planners.result import PlanResult
@@ -175,7 +181,7 @@ class FPAPFParams:
     escape_iter: int = 16
     tabu_radius_m: float = 6.0
     max_escapes: int = 100
-    termination: Termination = field(default_factory=Termination)
+    termination: Termination = field(default_factory=default_termination)
 
     def __post_init__(self) -> None:
         for name in ("k_att", "sigma", "influence_m", "max_step_m", "reach_m"):
@@ -236,6 +242,7 @@ class _Stepper:
         self.near_radius = max(p.reach_m + p.safety_margin_m, p.influence_m)
         self.tabu: list[FloatArray] = []  # trapped positions (escape memory)
         self.escapes = 0
+        self.free_steps = 0
         self.best = math.inf
         self.best_at = 0  # step of the last 1 m of progress
         self.escape_reach = p.escape_reach_m
@@ -267,7 +274,8 @@ class _Stepper:
     def fitness(self, x: FloatArray, q: FloatArray, t: float) -> FloatArray:
         """Paper: f(x) = ||x - q_goal|| + sum_k P_k(x), for the whole swarm at once."""
         self.nfev += len(x)
-        return np.linalg.norm(x - self.goal, axis=-1) + self.penalty(x, q, t)
+        d = x - self.goal
+        return np.sqrt(np.einsum("ij,ij->i", d, d)) + self.penalty(x, q, t)
 
     def project(self, x: FloatArray, q: FloatArray, reach: float | None = None) -> FloatArray:
         """Keep candidates within ``reach`` (default ``reach_m``) of q_t and inside the bounds."""
@@ -341,11 +349,27 @@ class _Stepper:
 
     def free_step(self, q: FloatArray) -> FloatArray:
         """The fused step when nothing is within reach: q_apf (attraction only) and the
-        swarm's known optimum, the point of the reach ball nearest the goal."""
+        swarm's known optimum, the point of the reach ball nearest the goal; repeated
+        along the line to the goal while the next steps would be free steps too."""
         p = self.p
         q_apf = self.f.clip(q + _bound_norm(p.k_att * (self.goal - q), p.max_step_m))
         g_best = self.f.clip(q + _bound_norm(self.goal - q, p.reach_m))
-        return p.alpha * q_apf + (1.0 - p.alpha) * g_best
+        step = p.alpha * q_apf + (1.0 - p.alpha) * g_best - q
+        index = self.f.index
+        d_goal = float(np.linalg.norm(self.goal - q))
+        s_len = float(np.linalg.norm(step))
+        # far from the goal both terms have their bounded length, so every free step on
+        # the line is this step; it stays free while no wall is within near_radius
+        if index is None or s_len == 0 or d_goal * p.k_att < p.max_step_m or d_goal < p.reach_m:
+            return q + step
+        room = index.wall_distance(q[:2]) - self.near_radius
+        if self.tabu:
+            tabu_d = np.linalg.norm(np.asarray(self.tabu) - q, axis=-1).min()
+            room = min(room, float(tabu_d) - p.reach_m - p.tabu_radius_m)
+        far = d_goal - max(p.max_step_m / p.k_att, p.reach_m)  # keep the bounded lengths
+        extra = int(max(0.0, min(room, far)) // s_len)
+        self.free_steps += 1 + extra
+        return q + (1 + extra) * step
 
     def escape(self, q: FloatArray, t: float, k: int) -> FloatArray:
         """Leave a local minimum: an escape swarm over a ball of ``escape_reach`` around q_t
@@ -401,11 +425,16 @@ def plan_fpapf(scenario: Scenario, *, params: FPAPFParams | None = None,
     raw = run.path
     path = raw
     if p.shortcut and not run.reason:
-        floor = min(p.shortcut_clearance_m, path_clearance(fld, raw))
+        floor = p.shortcut_clearance_m
+        # exact and cheap: legs clear of the cylinders grown by the floor keep it (the
+        # sampled clearance is needed only when they do not)
+        if fld.moving or not fld.legs_clear(raw[:-1], raw[1:], floor_m=floor).all():
+            floor = min(floor, path_clearance(fld, raw))
         path = shortcut(fld, raw, floor, horizon_m=p.shortcut_horizon_m)
     raw_len = float(np.linalg.norm(np.diff(raw, axis=0), axis=1).sum())
     extra = {"raw_length": raw_len, "raw_waypoints": len(raw), "steps": run.steps,
-             "guarded_steps": stepper.guarded, "escapes": stepper.escapes}
+             "guarded_steps": stepper.guarded, "escapes": stepper.escapes,
+             "free_steps": stepper.free_steps}
     return finish(scenario, name, path, run.reason, t0=t0, nfev=stepper.nfev, nit=run.steps,
                   history=run.history, extra=extra)
 

@@ -30,6 +30,7 @@ path. Don't plan with OMPL from two threads of one process at once.
 from __future__ import annotations
 
 import gc
+import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, replace
@@ -235,11 +236,17 @@ def plan_ompl(scenario: Scenario, which: str, *, params: OMPLParams | None = Non
     planner.setup()
     checks = [0]
     first_solution_s: list[float] = []
+    # BIT* publishes its solution to the problem only when solve() returns; its best cost
+    # (infinite until a path reaches the goal) shows the first solution as it happens
+    best_cost = getattr(planner, "bestCost", None)
     has_exact = pdef.hasExactSolution
+
+    def found() -> bool:
+        return math.isfinite(best_cost().value()) if best_cost is not None else bool(has_exact())
 
     def budget_spent() -> bool:
         checks[0] += 1
-        if not first_solution_s and has_exact():
+        if not first_solution_s and found():
             first_solution_s.append(time.perf_counter() - t0)
         return p.max_checks is not None and checks[0] > p.max_checks
 

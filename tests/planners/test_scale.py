@@ -150,3 +150,30 @@ def test_fpapf_escape_and_free_steps_stay_off_in_the_papers_worlds():
     r = plan(load_scenario("env3"), "fpapf", rng=np.random.default_rng(0))
     assert r.status == "exact" and r.extra["escapes"] == 0
     assert spatial.cylinder_index(load_scenario("env3")) is None
+
+
+def test_free_space_runs_are_repeated_free_steps(monkeypatch):
+    """One long free leg lands where the free steps one by one would have: the same raw
+    path length with fewer waypoints (the wall distance switched off gives single steps)."""
+    sc = random_field(150, rng=np.random.default_rng(11))
+    small = FPAPFParams(pop_size=12, pso_iter=3)
+    macro = plan(sc, "fpapf", params=small, rng=np.random.default_rng(5))
+    monkeypatch.setattr(spatial.CylinderIndex, "wall_distance", lambda self, xy: -np.inf)
+    single = plan(sc, "fpapf", params=small, rng=np.random.default_rng(5))
+    assert macro.status == single.status == "exact"
+    assert macro.extra["free_steps"] == single.extra["free_steps"] > 0
+    assert macro.extra["raw_waypoints"] < single.extra["raw_waypoints"]
+    assert macro.extra["raw_length"] == pytest.approx(single.extra["raw_length"], abs=1e-6)
+    assert macro.metrics["length"] == pytest.approx(single.metrics["length"], rel=0.02)
+
+
+def test_step_budget_grows_with_the_route():
+    from planners.obstacle_planners._rollout import Termination, default_termination
+
+    t = default_termination()
+    assert FPAPFParams().termination == t
+    assert t.budget(np.zeros(3), np.array([180.0, 180.0, 5.0])) == 2000  # Env 3: unchanged
+    assert t.budget(np.zeros(3), np.array([5000.0, 5000.0, 0.0])) == 14143
+    assert Termination(max_steps=5).budget(np.zeros(3), np.array([5000.0, 0, 0])) == 5  # as asked
+    with pytest.raises(ValueError):
+        Termination(max_steps_per_m=-1)
