@@ -14,6 +14,13 @@ Conventions (the same as ``planners.geometry``, checked against it in the tests)
 * A moving obstacle is a sphere whose centre is ``scenario.moving_positions(t)``.
 * A vehicle that leaves the start at t = 0 and flies at the cruise speed reaches a
   point at arc length ``s`` at ``t = s / cruise_speed_mps``.
+
+Large fields (``planners.spatial.INDEX_MIN_CYLINDERS`` cylinders or more): the field
+carries the scenario's k-d tree (``index``), and :meth:`ObstacleField.clearance`,
+:meth:`ObstacleField.legs_clear` and :meth:`ObstacleField.near` ask it for the cylinders
+near the query instead of measuring all of them (same answers; tested against brute
+force). Per-obstacle queries (``cylinder_distance``, ``cylinder_horizontal``) stay brute
+force: the planners call them on ``near`` subsets of a few cylinders.
 """
 
 from __future__ import annotations

@@ -22,6 +22,12 @@ is a function of position only, so it is a static 3-D obstacle field OMPL can pl
 the path is then checked with its true leg times (``planners.geometry``) and any
 collision is reported in the status.
 
+Time to the first solution (``extra["first_solution_s"]``, for the issue's "FPAPF in at
+most half of BIT*'s time to its first solution"): seen at the planner's termination
+checks, from BIT*'s best cost (finite once a path reaches the goal; BIT* hands its
+solution to the problem only when ``solve`` returns), for the others from the problem's
+exact solution.
+
 Randomness: OMPL's RNG is process-global (``ompl.util.RNG.setSeed``); each call seeds it
 with ``int(rng.integers(2**31))`` before planning, so the same Generator gives the same
 path. Don't plan with OMPL from two threads of one process at once.
