@@ -201,3 +201,30 @@ def bench_scale_cmd(
     if plot is not None:
         write_png(plot / "scale_time_vs_size.png", time_vs_size_png(report), "--plot")
     write_results(json, report.to_dict())
+
+
+# ----------------------------------------------------------------------------- bench replan
+@bench_app.command("replan")
+def bench_replan_cmd(
+    scenarios: Annotated[str, typer.Option("--scenarios", help="comma-separated scenarios")] = "env4,env3-popup,map1-popup",
+    trials: Annotated[int, typer.Option("--trials", min=1, help="trials per scenario")] = 100,
+    seed: Annotated[int, typer.Option("--seed")] = 0,
+    speedup: Annotated[float, typer.Option("--speedup", min=0.01, max=50, help="emulator speed-up")] = 4.0,
+    baseline: Annotated[bool, typer.Option("--baseline/--no-baseline", help="also fly without replanning")] = True,
+    json: Annotated[Path | None, typer.Option("--json", help="write the table and trials as JSON (- for stdout)")] = None,
+) -> None:
+    """In-flight replanning: completed, collisions, replans, latency, extra length vs an oracle; baseline row."""
+    from groundstation.experiments.common import names
+    from groundstation.experiments.replan import ReplanBenchSettings, run_replan_bench
+
+    def show(name: str, mode: str, i: int, row: dict[str, Any]) -> None:
+        typer.echo(f"{name} {mode} trial {i + 1}: {row['outcome']}, {row['collisions']} collisions, "
+                   f"{row['violations']} violations, {row['replans']} replans, {row['wall_s']:.0f} s", err=True)
+
+    with experiment_errors():
+        settings = ReplanBenchSettings(scenarios=names(scenarios, "--scenarios"), trials=trials, seed=seed,
+                                       speedup=speedup, baseline=baseline)
+        check_bench_outputs(None, json)
+        report = run_replan_bench(settings, on_trial=show)
+    typer.echo(report.text(), err=is_stdout(json))
+    write_results(json, report.to_dict())

@@ -319,13 +319,30 @@ def fly_cmd(
     json: JsonOpt = False,
     rerun: RerunOpt = None,
     rerun_spawn: RerunSpawnOpt = False,
+    replan: Annotated[bool, typer.Option(
+        "--replan", help="replan in flight around traffic (ADSB_VEHICLE) and pop-up zones the vehicle "
+        "reports (groundstation.replan)")] = False,
+    horizon: Annotated[float, typer.Option("--horizon", min=0.1, max=1e4,
+                                           help="--replan: seconds ahead conflicts are acted on")] = 20.0,
+    margin: Annotated[float, typer.Option("--margin", min=0.0, max=1e4,
+                                          help="--replan: metres kept from known zones and traffic")] = 3.0,
 ) -> None:
     """Upload, arm, start and follow a mission until landed, through the pre-flight gate."""
     _fly(file, connect=connect, signing_key=signing_key, no_verify=no_verify, force=force,
          scenario=scenario, seed=seed, build={"rally": rally, "fence": fence, "simplify": simplify,
                                                "end": end, "frame": frame, "speed": speed},
          limits=_limits(launch_tolerance, endurance), speedup=speedup, safe=safe, timeout=timeout,
-         max_flight=max_flight, json=json, rerun=rerun, rerun_spawn=rerun_spawn, upload=True)
+         max_flight=max_flight, json=json, rerun=rerun, rerun_spawn=rerun_spawn, upload=True,
+         replan=_replan_params(horizon, margin) if replan else None)
+
+
+def _replan_params(horizon: float, margin: float) -> Any:
+    from groundstation.replan.predict import ReplanParams
+
+    try:
+        return ReplanParams(horizon_s=horizon, margin_m=margin)
+    except ValueError as e:
+        raise UserError(str(e)) from None
 
 
 def start_cmd(
@@ -362,7 +379,7 @@ def start_cmd(
 def _fly(file: Path, *, connect: str | None, signing_key: str | None, no_verify: bool, force: bool,
          scenario: str | None, seed: int, build: dict[str, Any], limits: Any, speedup: float, safe: str,
          timeout: float, max_flight: float | None, json: bool, rerun: Any, rerun_spawn: bool,
-         upload: bool) -> None:
+         upload: bool, replan: Any = None) -> None:
     from groundstation.link.flight import format_status
     from groundstation.link.vehicle import Vehicle
     from groundstation.pipeline import vehicle as ops
@@ -380,6 +397,7 @@ def _fly(file: Path, *, connect: str | None, signing_key: str | None, no_verify:
     total = len(src.mission.items)
     last = [0.0]
     verdicts: list[Any] = []
+    replans: list[Any] = []
 
     def show(s: VehicleStatus) -> None:
         for cb in extra:
@@ -417,6 +435,18 @@ def _fly(file: Path, *, connect: str | None, signing_key: str | None, no_verify:
             if not json:
                 what = f"uploading {total} items" if upload else f"checking the {total} items aboard"
                 typer.echo(f"fly: vehicle {v.system_id} found; {what}", err=True)
+            if replan is not None:  # in-flight replanning beside the flight (issue 21)
+                from groundstation.replan.monitor import fly_replanning
+
+                def on_record(r: Any) -> None:
+                    replans.append(r)
+                    typer.echo(f"\nfly: {printable(r.line())}", err=True)
+
+                rep, _ = await fly_replanning(
+                    v, src.check, params=replan, rng=make_rng(seed), on_record=on_record,
+                    force=force, limits=limits, verify=not no_verify, upload_mission=upload, on_status=show,
+                    stop=stop, safe_mode=safe, timeout_s=max_flight, on_verdict=on_verdict)
+                return rep
             return await ops.fly(v, src.check, force=force, limits=limits, verify=not no_verify,
                                  upload_mission=upload, on_status=show, stop=stop, safe_mode=safe,
                                  timeout_s=max_flight, on_verdict=on_verdict)
@@ -442,6 +472,11 @@ def _fly(file: Path, *, connect: str | None, signing_key: str | None, no_verify:
         d = asdict(rep)
         d.update(file=str(file), kind=src.kind, forced=any(v.forced for v in verdicts),
                  notes=list(src.check.notes))
+        if replan is not None:
+            d["replans"] = [{"outcome": r.outcome, "cause": r.cause, "reason": r.reason, "how": r.how,
+                             "latency_wall_s": r.latency_wall_s, "latency_sim_s": r.latency_sim_s,
+                             "new_route": None if r.new_route is None else r.new_route.tolist()}
+                            for r in replans]
         emit_json(d)
     else:
         typer.echo(f"fly: {rep.message}" + (" (built-in emulator stopped)" if connect is None

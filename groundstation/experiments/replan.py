@@ -1,0 +1,211 @@
+"""``uavplan bench replan``: flights through a changing world, with and without replanning.
+
+Each trial draws (from its own child of the seed's generator) a timing of the scenario's
+events: the phases of the moving obstacles uniformly in [0, 2 pi), and each timed zone's
+appearance at ``U(0.5, 1.5)`` times its file's ``appear_s`` (the zones sit on the route
+the vehicle starts with). The route is planned on what is known before take-off (the
+static part: no moving obstacles, no zones), checked by the pipeline's gate and flown on
+the built-in emulator at ``speedup`` with :func:`groundstation.replan.monitor.fly_replanning`,
+and the same trial again without replanning (the baseline row).
+
+Per scenario and mode: missions completed (landed within 5 m of the goal; a hold that
+times out is not completed), collisions and clearance violations (the emulator's counts,
+:mod:`sitl.emulator.world`), replans per flight, the latency from the report that revealed
+a conflict to the new mission's start being accepted (median and p95, wall and vehicle
+seconds), and the mean extra length of the flown track (the emulator's odometer) over the
+oracle's: the flown polyline of a mission planned knowing every event before take-off (the
+zones as static obstacles, the moving obstacles' true motion).
+
+The emulator runs in this process (its own asyncio loop, shared with the ground station):
+planning holds the interpreter for part of each replan, which slows the emulator's clock
+as well; the vehicle-second latencies include that.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import dataclasses
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from groundstation.experiments.common import load
+from groundstation.experiments.errors import ExperimentInputError
+from planners.scenario import Scenario
+
+DEFAULT_SCENARIOS = ("env4", "env3-popup", "map1-popup")
+GOAL_TOLERANCE_M = 5.0
+
+
+@dataclass(frozen=True, kw_only=True)
+class ReplanBenchSettings:
+    scenarios: tuple[str, ...] = DEFAULT_SCENARIOS
+    trials: int = 100
+    seed: int = 0
+    speedup: float = 4.0
+    baseline: bool = True
+    horizon_s: float = 20.0
+    margin_m: float = 3.0
+
+    def __post_init__(self) -> None:
+        if self.trials < 1:
+            raise ExperimentInputError("--trials must be >= 1")
+        if not (math.isfinite(self.speedup) and 0 < self.speedup <= 50):
+            raise ExperimentInputError("--speedup must be in (0, 50]")
+
+
+def trial_scenario(sc: Scenario, rng: np.random.Generator) -> Scenario:
+    """The scenario with this trial's event timing."""
+    mo = tuple(dataclasses.replace(m, phase=float(rng.uniform(0, 2 * math.pi)),
+                                   phase_z=float(rng.uniform(0, 2 * math.pi))) for m in sc.moving_obstacles)
+    zs = tuple(dataclasses.replace(z, appear_s=float(z.appear_s * rng.uniform(0.5, 1.5)),
+                                   disappear_s=z.disappear_s) for z in sc.timed_zones)
+    return dataclasses.replace(sc, moving_obstacles=mo, timed_zones=zs)
+
+
+def _planner(sc: Scenario) -> str:
+    return "fpapf" if sc.kind == "obstacles" else "ahapso"
+
+
+def oracle_length(sc: Scenario, rng: np.random.Generator) -> float:
+    """Length of the flown polyline of the mission planned knowing every event."""
+    from groundstation.pipeline.build import build_mission
+    from missions.convert import flown_path
+    from planners.plan import plan
+
+    full = sc.with_zones()
+    r = plan(full, _planner(full), rng=rng)
+    if r.status != "exact":
+        return math.nan
+    fp = flown_path(full, build_mission(full, r.path).mission)
+    return float(np.linalg.norm(np.diff(fp, axis=0), axis=1).sum())
+
+
+async def fly_trial(sc: Scenario, *, replanning: bool, speedup: float, rng: np.random.Generator,
+                    horizon_s: float = 20.0, margin_m: float = 3.0) -> dict[str, Any]:
+    """One flight on the emulator; the row of the trial."""
+    from groundstation.link import Vehicle
+    from groundstation.pipeline import vehicle as ops
+    from groundstation.pipeline.build import build_mission
+    from groundstation.pipeline.checks import check_mission
+    from groundstation.replan.monitor import fly_replanning
+    from groundstation.replan.predict import ReplanParams
+    from groundstation.replan.replanner import static_part
+    from planners.plan import plan
+    from sitl.emulator import Emulator
+
+    plan_rng, fly_rng = rng.spawn(2)
+    st = static_part(sc)
+    r = plan(st, _planner(st), rng=plan_rng)
+    built = build_mission(st, r.path)
+    chk = check_mission(built.mission, scenario=st, path=built.path, rng=np.random.default_rng(0))
+    est = chk.estimate_s
+    timeout = 3.0 * est / speedup + 60.0
+    emu = Emulator(ops.emulator_config(sc, built.mission, speedup=speedup), ["udpin:127.0.0.1:0"], scenario=sc)
+    await emu.start()
+    row: dict[str, Any] = {"mode": "replan" if replanning else "baseline"}
+    t0 = time.monotonic()
+    try:
+        v = await Vehicle.connect(f"udpout:127.0.0.1:{emu.addresses[0][1]}", timeout_s=30)
+        try:
+            if replanning:
+                params = ReplanParams(horizon_s=horizon_s, margin_m=margin_m)
+                rep, mon = await fly_replanning(v, chk, params=params, rng=fly_rng, timeout_s=timeout)
+                recs = mon.records
+            else:
+                rep, recs = await ops.fly(v, chk, timeout_s=timeout), []
+            row["outcome"] = rep.outcome
+        except Exception as err:  # a failed flight is a row, not the end of the benchmark
+            row["outcome"], recs = f"error: {err}", []
+        finally:
+            await v.close()
+    finally:
+        st_ = emu.status()
+        await emu.stop()
+    e, n, _ = st_.position_enu
+    row.update(
+        wall_s=time.monotonic() - t0,
+        completed=row["outcome"] == "landed" and math.hypot(e - sc.goal[0], n - sc.goal[1]) <= GOAL_TOLERANCE_M,
+        collisions=st_.collisions, violations=st_.violations, odometer_m=emu.world.odometer_m if emu.world else 0.0,
+        replans=sum(1 for x in recs if x.outcome in ("replanned", "resumed")),
+        holds=sum(1 for x in recs if x.outcome == "hold"),
+        latency_wall_s=[x.latency_wall_s for x in recs if x.outcome in ("replanned", "resumed")],
+        latency_sim_s=[x.latency_sim_s for x in recs if x.outcome in ("replanned", "resumed")],
+        causes=[x.line() for x in recs])
+    return row
+
+
+@dataclass(frozen=True, kw_only=True)
+class ReplanReport:
+    settings: ReplanBenchSettings
+    rows: dict[str, list[dict[str, Any]]] = field(default_factory=dict)  # "scenario/mode" -> trials
+
+    def summary(self) -> list[dict[str, Any]]:
+        out = []
+        for key, trials in self.rows.items():
+            name, mode = key.split("/")
+            lw = [x for t in trials for x in t["latency_wall_s"]]
+            ls = [x for t in trials for x in t["latency_sim_s"]]
+            extra = [t["odometer_m"] / t["oracle_m"] - 1 for t in trials
+                     if t["completed"] and math.isfinite(t.get("oracle_m", math.nan))]
+            out.append({
+                "scenario": name, "mode": mode, "trials": len(trials),
+                "completed_pct": 100.0 * sum(t["completed"] for t in trials) / len(trials),
+                "collisions": sum(t["collisions"] for t in trials),
+                "violations": sum(t["violations"] for t in trials),
+                "flights_with_incident": sum(1 for t in trials if t["collisions"] or t["violations"]),
+                "replans_per_flight": float(np.mean([t["replans"] for t in trials])),
+                "holds": sum(t["holds"] for t in trials),
+                "latency_wall_median_s": _q(lw, 50), "latency_wall_p95_s": _q(lw, 95),
+                "latency_sim_median_s": _q(ls, 50), "latency_sim_p95_s": _q(ls, 95),
+                "extra_length_mean_pct": 100.0 * float(np.mean(extra)) if extra else math.nan,
+            })
+        return out
+
+    def text(self) -> str:
+        head = (f"{'scenario':<11} {'mode':<8} {'n':>3} {'done%':>6} {'coll':>4} {'viol':>4} {'repl/fl':>7} "
+                f"{'holds':>5} {'lat wall med/p95 s':>18} {'lat sim med/p95 s':>17} {'extra%':>7}")
+        lines = [f"bench replan: speedup {self.settings.speedup:g}, seed {self.settings.seed}", head]
+        for s in self.summary():
+            lines.append(
+                f"{s['scenario']:<11} {s['mode']:<8} {s['trials']:>3} {s['completed_pct']:>6.1f} "
+                f"{s['collisions']:>4} {s['violations']:>4} {s['replans_per_flight']:>7.2f} {s['holds']:>5} "
+                f"{s['latency_wall_median_s']:>8.2f}/{s['latency_wall_p95_s']:<9.2f} "
+                f"{s['latency_sim_median_s']:>7.2f}/{s['latency_sim_p95_s']:<9.2f} {s['extra_length_mean_pct']:>7.1f}")
+        return "\n".join(lines)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"settings": dataclasses.asdict(self.settings), "summary": self.summary(), "trials": self.rows}
+
+
+def _q(x: list[float], q: float) -> float:
+    return float(np.percentile(x, q)) if x else math.nan
+
+
+def run_replan_bench(settings: ReplanBenchSettings,
+                     on_trial: Callable[[str, str, int, dict[str, Any]], None] | None = None) -> ReplanReport:
+    """Every scenario x trial x mode (replan, then baseline), trials seeded by ``seed``."""
+    scenarios = [load(n) for n in settings.scenarios]
+    report = ReplanReport(settings=settings)
+    root = np.random.default_rng(settings.seed)
+    modes = (True, False) if settings.baseline else (True,)
+    for sc, child in zip(scenarios, root.spawn(len(scenarios)), strict=True):
+        for i, trng in enumerate(child.spawn(settings.trials)):
+            ev_rng, oracle_rng, fly_rng = trng.spawn(3)
+            tsc = trial_scenario(sc, ev_rng)
+            oracle = oracle_length(tsc, oracle_rng)
+            for replanning in modes:
+                row = asyncio.run(fly_trial(tsc, replanning=replanning, speedup=settings.speedup,
+                                            rng=fly_rng.spawn(1)[0], horizon_s=settings.horizon_s,
+                                            margin_m=settings.margin_m))
+                row["oracle_m"] = oracle
+                row["trial"] = i
+                key = f"{sc.name}/{row['mode']}"
+                report.rows.setdefault(key, []).append(row)
+                if on_trial is not None:
+                    on_trial(sc.name, row["mode"], i, row)
+    return report

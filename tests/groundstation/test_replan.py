@@ -1,0 +1,210 @@
+"""In-flight replanning (issue 21): prediction without sockets, and flights on the emulator.
+
+The flights run the built-in emulator at a speed-up (4: what the two busy CI cores keep
+up with) and are ``slow``; they wait for the flight's end with generous deadlines.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import dataclasses
+
+import numpy as np
+import pytest
+
+from groundstation.replan.knowledge import Knowledge, KnownZone, Track
+from groundstation.replan.predict import ReplanParams, first_conflict, timed_samples
+from missions.scenarios import load_scenario
+from planners.scenario import MovingObstacle, TimedZone, VehicleLimits
+
+LIM = VehicleLimits()
+
+
+# ----------------------------------------------------------------------------- pure logic
+def _straight(n: float = 100.0) -> np.ndarray:
+    return np.array([[0.0, 0.0, 20.0], [0.0, n, 20.0]])
+
+
+def test_traffic_crossing_the_route_is_a_conflict_at_the_meeting_time_and_one_moving_away_is_not():
+    kn = Knowledge(home=load_scenario("env4").home)
+    pts, tau = timed_samples(_straight(), LIM, spacing_m=1.0, horizon_s=30.0)
+    # the vehicle passes y = 50 at t = 10 s; a target 30 m east of there flies west at 3 m/s
+    kn.tracks[1] = Track(icao=1, callsign="X", pos=np.array([30.0, 50.0, 20.0]), vel=np.array([-3.0, 0.0, 0.0]),
+                         sim_s=0.0, wall_s=0.0)
+    p = ReplanParams(margin_growth_mps=0.0, margin_m=0.0, traffic_radius_m=5.0)
+    c = first_conflict(pts, tau, 0.0, kn, p)
+    assert c is not None and c.what == "traffic" and 5.0 < c.tau_s < 10.5
+    kn.tracks[1] = dataclasses.replace(kn.tracks[1], vel=np.array([3.0, 0.0, 0.0]))
+    assert first_conflict(pts, tau, 0.0, kn, p) is None
+    # a target standing 30 m off the route: clear, unless the margin grows with the
+    # extrapolation (5 m + 3 m/s x 10 s reaches it when the vehicle passes)
+    kn.tracks[1] = dataclasses.replace(kn.tracks[1], vel=np.zeros(3))
+    assert first_conflict(pts, tau, 0.0, kn, p) is None
+    grown = ReplanParams(margin_growth_mps=3.0, margin_m=0.0, traffic_radius_m=5.0)
+    c = first_conflict(pts, tau, 0.0, kn, grown)
+    assert c is not None and c.tau_s > 7.0
+
+
+def test_a_zone_conflicts_only_within_the_horizon_and_a_wait_shifts_the_times():
+    kn = Knowledge(home=load_scenario("env3").home)
+    kn.zones[1] = KnownZone(ident=1, zone=TimedZone(kind="cylinder", center=(0.0, 80.0, 0.0), radius=5.0,
+                                                     height=40.0), sim_s=0.0, wall_s=0.0)
+    near = timed_samples(_straight(), LIM, spacing_m=1.0, horizon_s=30.0)
+    far = timed_samples(_straight(), LIM, spacing_m=1.0, horizon_s=10.0)
+    c = first_conflict(*near, 0.0, kn, ReplanParams(margin_m=0.0))
+    assert c is not None and c.what == "zone" and abs(c.tau_s - 15.0) < 0.3  # 75 m at 5 m/s
+    assert first_conflict(*far, 0.0, kn, ReplanParams(margin_m=0.0)) is None
+    _, tau = timed_samples(_straight(), LIM, spacing_m=1.0, horizon_s=100.0, holds={1: 7.0})
+    assert abs(tau.max() - (20.0 + 7.0)) < 1e-9
+
+
+def test_knowledge_knows_nothing_before_the_message_and_keeps_the_first_reception():
+    from pymavlink.dialects.v20 import ardupilotmega as mav
+
+    from sitl.emulator.world import zone_text
+
+    sc = load_scenario("env3-popup")
+    kn = Knowledge(home=sc.home)
+    assert not kn.zones and not kn.learned
+    text = zone_text(1, sc.timed_zones[0], sc.home)
+    msg = mav.MAVLink_statustext_message(mav.MAV_SEVERITY_NOTICE, text.encode())
+    assert kn.update(msg, 5.0) == "zone on"
+    assert kn.update(msg, 6.0) is None  # a repetition is no news
+    assert [(x.what, x.ident, x.wall_s) for x in kn.learned] == [("zone on", 1, 5.0)]
+    got = kn.zones[1].zone
+    assert np.allclose(got.center[:2], sc.timed_zones[0].center[:2], atol=0.2)
+
+
+# ----------------------------------------------------------------------------- flights
+SPEEDUP = 4.0
+
+
+def _crossing() -> object:
+    """Open field; one sphere crossing the straight route start -> goal, timed to meet the
+    vehicle (an ellipse so wide its arc near the route is a straight line)."""
+    sc = load_scenario("env4")
+    # x = -390 + 500 cos(w t + 0.533): at x = 10 (the route) 18.5 s after arming, when the
+    # vehicle flying straight at 20 m crosses y = 90; 3 m/s westwards
+    mo = MovingObstacle(center=(-390.0, 90.0, 20.0), semi_axes=(500.0, 1.0), period_s=1047.0, radius=6.0,
+                        phase=0.533)
+    return dataclasses.replace(sc, name="crossing", start=(10.0, 10.0, 0.0), goal=(10.0, 170.0, 20.0),
+                               moving_obstacles=(mo,))
+
+
+async def _fly(scenario, *, replanning: bool = True, timeout_s: float = 240.0):
+    from groundstation.link import Vehicle
+    from groundstation.pipeline import vehicle as ops
+    from groundstation.pipeline.build import build_mission
+    from groundstation.pipeline.checks import check_mission
+    from groundstation.replan.monitor import fly_replanning
+    from groundstation.replan.replanner import static_part
+    from planners.plan import plan
+    from sitl.emulator import Emulator
+
+    st = static_part(scenario)
+    r = plan(st, "fpapf" if st.kind == "obstacles" else "ahapso", rng=np.random.default_rng(0))
+    built = build_mission(st, r.path)
+    # checked on what is known before take-off (the moving obstacles are news in flight)
+    chk = check_mission(built.mission, scenario=st, path=built.path, rng=np.random.default_rng(0))
+    emu = Emulator(ops.emulator_config(scenario, built.mission, speedup=SPEEDUP), ["udpin:127.0.0.1:0"],
+                   scenario=scenario)
+    await emu.start()
+    try:
+        v = await Vehicle.connect(f"udpout:127.0.0.1:{emu.addresses[0][1]}", timeout_s=30)
+        try:
+            if replanning:
+                rep, mon = await asyncio.wait_for(fly_replanning(v, chk, rng=np.random.default_rng(1)), timeout_s)
+            else:
+                rep, mon = await asyncio.wait_for(ops.fly(v, chk), timeout_s), None
+        finally:
+            await v.close()
+        return rep, mon, emu
+    finally:
+        await emu.stop()
+
+
+@pytest.mark.slow
+def test_a_popup_cylinder_on_the_route_is_flown_around_without_collision():
+    rep, mon, emu = asyncio.run(_fly(load_scenario("env3-popup")))
+    st = emu.status()
+    assert rep.outcome == "landed", rep.message
+    assert st.collisions == 0 and st.violations == 0, emu.world.incidents
+    assert any(r.outcome == "replanned" and r.cause.startswith("zone 1") for r in mon.records)
+    # never read before it was published: each first reception after the emulator's
+    published = {(p.what, p.ident): p.wall_s for p in reversed(emu.world.log)}
+    for got in mon.knowledge.learned:
+        assert got.wall_s >= published[(got.what, got.ident)]
+    assert published[("zone on", 1)] > 0 and emu.world.log[0].world_s >= 15.0
+
+
+@pytest.mark.slow
+def test_crossing_traffic_is_avoided_and_the_emulator_sees_no_collision():
+    sc = _crossing()
+    rep, mon, emu = asyncio.run(_fly(sc))
+    st = emu.status()
+    assert rep.outcome == "landed", rep.message
+    assert st.collisions == 0, emu.world.incidents
+    assert any(r.cause.startswith("traffic") and r.outcome == "replanned" for r in mon.records)
+    first = {(p.what, p.ident): p.wall_s for p in reversed(emu.world.log)}
+    assert all(got.wall_s >= first[(got.what, got.ident)] for got in mon.knowledge.learned)
+
+
+@pytest.mark.slow
+def test_crossing_traffic_without_replanning_collides():
+    """The baseline the test above beats: the same flight, nobody replans."""
+    rep, _, emu = asyncio.run(_fly(_crossing(), replanning=False))
+    assert emu.status().collisions >= 1
+
+
+@pytest.mark.slow
+def test_no_safe_route_ends_in_a_hold_not_a_collision():
+    from groundstation.link import Vehicle
+    from groundstation.pipeline import vehicle as ops
+    from groundstation.pipeline.build import build_mission
+    from groundstation.pipeline.checks import check_mission
+    from groundstation.replan.monitor import ReplanMonitor, warm_up
+    from planners.plan import plan
+    from sitl.emulator import Emulator
+
+    base = load_scenario("env3")
+    # a pop-up cylinder over the goal: no route reaches it
+    wall = TimedZone(kind="cylinder", center=(190.0, 190.0, 0.0), radius=30.0, height=90.0, appear_s=8.0)
+    sc = dataclasses.replace(base, timed_zones=(wall,))
+
+    async def go():
+        r = plan(base, "fpapf", rng=np.random.default_rng(0))
+        built = build_mission(base, r.path)
+        chk = check_mission(built.mission, scenario=base, path=built.path, rng=np.random.default_rng(0))
+        await asyncio.to_thread(warm_up, sc)
+        emu = Emulator(ops.emulator_config(sc, built.mission, speedup=SPEEDUP), ["udpin:127.0.0.1:0"], scenario=sc)
+        await emu.start()
+        v = await Vehicle.connect(f"udpout:127.0.0.1:{emu.addresses[0][1]}", timeout_s=30)
+        mon = ReplanMonitor(v, sc, built.mission, rng=np.random.default_rng(1))
+        task = asyncio.ensure_future(mon.run())
+        flight = asyncio.ensure_future(ops.fly(v, chk, mission_total=lambda: mon.total))
+        try:
+            loop = asyncio.get_running_loop()
+            t_end = loop.time() + 180.0
+            while not (mon.holding and v.telemetry.status.mode == "HOLD"):
+                assert loop.time() < t_end, f"no hold; records {[r.line() for r in mon.records]}"
+                assert not flight.done(), flight.result().message
+                await asyncio.sleep(0.1)
+            # holding: it stays there, clear of the zone, for 10 s of vehicle time
+            t0 = emu.status().sim_time_s
+            while emu.status().sim_time_s < t0 + 10.0:
+                assert loop.time() < t_end
+                await asyncio.sleep(0.1)
+            return mon, emu.status(), emu
+        finally:
+            for t in (task, flight):
+                t.cancel()
+            await asyncio.gather(task, flight, return_exceptions=True)
+            await v.close()
+            await emu.stop()
+
+    mon, st, emu = asyncio.run(go())
+    assert st.collisions == 0 and st.violations == 0, emu.world.incidents
+    assert st.mode.lower() == "hold" and st.armed
+    assert mon.records[0].outcome == "hold" and mon.records[0].cause.startswith("zone 1")
+    e, n, _ = st.position_enu
+    assert np.hypot(e - 190.0, n - 190.0) > 30.0 + 1.0
