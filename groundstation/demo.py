@@ -1,6 +1,7 @@
 """The headless end-to-end demo: plan -> verify -> export -> upload -> fly, with files.
 
-``run_demo`` plans map1 with AHAPSO and env3 with FPAPF, verifies both paths with
+``run_demo`` plans map1 and env3 with their default planners
+(``groundstation.pipeline.planning.default_planner``: AHAPSO on map1, FPAPF on env3), verifies both paths with
 ELQR, exports ``.waypoints``, ``.plan`` and ``.kml`` (FPAPF's trace simplified first),
 starts the built-in emulator, uploads each mission (verified by reading it back), flies
 it at speed-up until the vehicle has landed, writes PNG plots (and a Rerun recording
@@ -26,13 +27,13 @@ class DemoCase:
     """One scenario of the demo and how it is planned."""
 
     scenario: str
-    planner: str
+    #: ``None``: the scenario's default planner (the one the CLI and the app use).
+    planner: str | None = None
     simplify_m: float | None = None
 
 
-#: The issue's demo: map1 with AHAPSO, env3 with FPAPF.
-DEFAULT_CASES = (DemoCase(scenario="map1", planner="ahapso"),
-                 DemoCase(scenario="env3", planner="fpapf", simplify_m=1.0))
+#: The demo: map1 and env3 (FPAPF's trace simplified), each with its default planner.
+DEFAULT_CASES = (DemoCase(scenario="map1"), DemoCase(scenario="env3", simplify_m=1.0))
 
 
 @dataclass(kw_only=True)
@@ -95,27 +96,28 @@ def _run(out: Path, *, seed: int, cases: tuple[DemoCase, ...], budget: dict[str,
         return p
 
     for case, rng in zip(cases, rngs, strict=True):
-        name = f"{case.scenario}-{case.planner}"
-        row: dict[str, Any] = {"scenario": case.scenario, "planner": case.planner}
-        rep.cases[name] = row
         sc = opening.load_scenario(case.scenario)
+        planner = case.planner or planning.default_planner(sc)
+        name = f"{case.scenario}-{planner}"
+        row: dict[str, Any] = {"scenario": case.scenario, "planner": planner}
+        rep.cases[name] = row
         if recorder is not None:
             recorder.log_scene(sc)
         log(f"plan    {name}: planning ...")
         plan_rng, verify_rng = rng.spawn(2)
-        params = _planner_params(case.planner, budget or {})
-        cb = (recorder.plan_logger(sc, case.planner, planner_params=params)
+        params = _planner_params(planner, budget or {})
+        cb = (recorder.plan_logger(sc, planner, planner_params=params)
               if recorder is not None else None)
-        res = planning.run_plan(sc, case.planner, params, rng=plan_rng, callback=cb)
+        res = planning.run_plan(sc, planner, params, rng=plan_rng, callback=cb)
         row.update(status=res.status, reason=res.reason, cost=res.cost.get("total"),
                    length_m=res.metrics.get("length"), min_clearance_m=res.metrics.get("min_clearance"),
                    plan_s=res.runtime_s, nfev=res.nfev, waypoints=int(res.path.shape[0]))
         log(f"plan    {name}: {res.status} length {row['length_m']:.1f} m, "
             f"min clearance {row['min_clearance_m']:.2f} m, {res.runtime_s:.2f} s")
         rep.files.append(str(planning.write_path_file(out / f"{name}.json", case.scenario, res, seed)))
-        write(f"{name}-path.png", path_png(sc, {case.planner: res.path}, title=f"{name}: {res.status}"))
+        write(f"{name}-path.png", path_png(sc, {planner: res.path}, title=f"{name}: {res.status}"))
         if recorder is not None:
-            recorder.log_result(sc, res, label=case.planner)
+            recorder.log_result(sc, res, label=planner)
         if res.status != "exact":
             rep.ok = False
             rep.failures.append(f"{name}: planning {res.status} ({res.reason})")

@@ -3,15 +3,18 @@
 Runs, each through the ``uavplan bench`` command a user would type, writing JSON and
 PNGs under ``out/experiments/`` (resumable where the command supports it):
 
-1. CEC2017: D = 30, 30 runs, 1000 iterations, pop 30, all 29 functions, 5 methods,
-   once at equal iterations (the paper) and once at equal evaluations (PSO's budget);
-2. terrain: map1, map2 (and the DEM scenario spso), 7 planners, 30 runs, pop 50, 300 iterations;
+1. CEC2017: D = 30, 30 runs, pop 30, all 29 functions, the command's default methods,
+   once at equal iterations (the paper: 1000 iterations each) and once at equal
+   evaluations (30,030 per run: PSO's in 1000 iterations at pop 30);
+2. terrain: map1 and map2 with the paper's 7 planners, 30 runs, and the DEM scenario spso
+   with PSO, GWO and AHAPSO, 10 runs; pop 50, at equal evaluations (``bench terrain``'s
+   default: 15,050 per run, what PSO spends in the paper's 300 iterations);
 3. obstacles: env1-env4, every planner, 10 runs;
 4. tracking: the paper's two PID/LQR/ELQR tables;
 5. reliability: the fault table, 100 trials per setting.
 
 Then prints how long each took on this machine. ``--quick`` shrinks every budget
-(a smoke run of the same pipeline).
+(a smoke run of the same pipeline; terrain then gets 1,550 evaluations per run).
 """
 
 from __future__ import annotations
@@ -38,11 +41,11 @@ def steps(quick: bool) -> list[tuple[str, list[str]]]:
                                          "--json", str(OUT / "cec2017-nfev.json"), "--resume"]),
         ("terrain map1/map2", ["bench", "terrain", "--scenarios", "map1,map2", "--planners",
                                "pso,gwo,dbo,ssa,clspso,sapso,ahapso", "--runs", runs30,
-                               *(["--iters", "30"] if quick else []),
+                               *(["--max-nfev", "1550"] if quick else []),
                                "--json", str(OUT / "terrain.json"), "--plot", str(OUT / "terrain")]),
         ("terrain spso (DEM)", ["bench", "terrain", "--scenarios", "spso", "--planners",
                                 "pso,gwo,ahapso", "--runs", "2" if quick else "10",
-                                *(["--iters", "30"] if quick else []),
+                                *(["--max-nfev", "1550"] if quick else []),
                                 "--json", str(OUT / "terrain-spso.json")]),
         ("obstacles env1-4", ["bench", "obstacles", "--runs", "1" if quick else "10",
                               "--json", str(OUT / "obstacles.json"), "--plot", str(OUT / "obstacles")]),

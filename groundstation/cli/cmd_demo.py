@@ -33,7 +33,7 @@ def demo_cmd(
     if out.exists() and not out.is_dir():
         raise UserError(f"--out {out}: exists and is not a directory")
     budget = {k: v for k, v in (("pop", pop), ("iters", iters)) if v is not None}
-    # the AHAPSO budget applies to the optimizer planner only; FPAPF keeps its defaults
+    # the budget applies to the optimizer planner only; FPAPF keeps its defaults
     cases = DEFAULT_CASES
     log = (lambda s: None) if json else (lambda s: typer.echo(s, err=True))
     rep = run_demo(out, seed=seed, cases=cases, budget=budget, speedup=speedup, fly=not no_fly,

@@ -58,7 +58,7 @@ def build_params(planner: str, **options: Any) -> Any:
 @app.command("plan")
 def plan_cmd(
     scenario: Annotated[str, typer.Argument(help="bundled scenario name or TOML file")],
-    planner: Annotated[str, typer.Option("--planner", "-p", help="a registered planner (terrain: ahapso pso gwo dbo ssa clspso sapso; an unknown name lists all)")] = "ahapso",
+    planner: Annotated[str | None, typer.Option("--planner", "-p", help=f"a registered planner (default: {pl.TERRAIN_DEFAULT} on terrain, {pl.OBSTACLE_DEFAULT} on obstacle scenarios; an unknown name lists all)")] = None,
     seed: Annotated[int | None, typer.Option(
         "--seed", help="random seed (default: drawn from fresh entropy, printed and recorded)")] = None,
     pop: Annotated[int | None, typer.Option("--pop", help="population size (default 50)")] = None,
@@ -86,10 +86,12 @@ def plan_cmd(
     check_path(rerun)
     check_output(plot, "--plot")
     try:
-        pl.check_planner(planner)
+        if planner is not None:
+            pl.check_planner(planner)
         if out is not None:
             build.output_target(out)
         sc = opening.load_scenario(scenario)
+        planner = planner or pl.default_planner(sc)
         params = pl.build_params(planner, pop=pop, iters=iters, waypoints=waypoints, encoding=encoding,
                                  max_nfev=max_nfev)
         seed = seed_or_drawn(seed)

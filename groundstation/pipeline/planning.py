@@ -56,9 +56,21 @@ def planners_for(scenario: Scenario) -> list[str]:
     return planner_names(scenario.kind)
 
 
+#: Terrain scenarios' default planner: the paper's AHAPSO, the one method with 100 % success
+#: on map1, map2 and spso in 30 runs each at equal evaluations (15,050 per plan;
+#: docs/optimizer-study.md, README "Default planner"). pygmo's CMA-ES has the lowest mean
+#: cost on map1 and map2 but left spso's altitude band in 4 of 30 runs.
+TERRAIN_DEFAULT = "ahapso"
+#: Obstacle scenarios' default planner: the paper's FPAPF.
+OBSTACLE_DEFAULT = "fpapf"
+
+
 def default_planner(scenario: Scenario) -> str:
+    """The planner every front-end (CLI ``plan``, the app, the demo) uses unless told:
+    :data:`TERRAIN_DEFAULT` on terrain scenarios, :data:`OBSTACLE_DEFAULT` on obstacle
+    scenarios."""
     names = planners_for(scenario)
-    for want in ("ahapso", "fpapf"):
+    for want in (TERRAIN_DEFAULT, OBSTACLE_DEFAULT):
         if want in names:
             return want
     return names[0]

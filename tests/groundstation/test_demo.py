@@ -6,6 +6,7 @@ import xml.etree.ElementTree as ET
 import pytest
 
 from groundstation.demo import DEFAULT_CASES, format_summary, run_demo
+from groundstation.pipeline.planning import default_planner
 from missions import pathfile, qgcplan, wpl
 from missions.scenarios import load_scenario
 from planners.geometry import path_collision_free
@@ -22,8 +23,10 @@ def demo(tmp_path_factory):
 def test_demo_all_steps_succeed(demo):
     out, rep, lines = demo
     assert rep.ok, rep.failures
-    for case in DEFAULT_CASES:
-        row = rep.cases[f"{case.scenario}-{case.planner}"]
+    names = [f"{c.scenario}-{default_planner(load_scenario(c.scenario))}" for c in DEFAULT_CASES]
+    assert sorted(rep.cases) == sorted(names)  # each case planned with its default planner
+    for name in names:
+        row = rep.cases[name]
         assert row["status"] == "exact"
         assert row["executable"] is True
         assert row["flight"] == "landed"
@@ -31,7 +34,7 @@ def test_demo_all_steps_succeed(demo):
         assert row["max_item"] >= row["mission_items"] - 2  # reached the last waypoints
     assert any(line.startswith("fly") for line in lines)
     text = format_summary(rep)
-    assert "all steps succeeded" in text and "map1-ahapso" in text
+    assert "all steps succeeded" in text and names[0] in text
 
 
 def test_demo_files_exist_and_are_valid(demo):
@@ -42,7 +45,7 @@ def test_demo_files_exist_and_are_valid(demo):
         p = out / f.split("/")[-1]
         assert p.is_file() and p.stat().st_size > 0, f
     for case in DEFAULT_CASES:
-        name = f"{case.scenario}-{case.planner}"
+        name = f"{case.scenario}-{default_planner(load_scenario(case.scenario))}"
         doc = pathfile.loads((out / f"{name}.json").read_text())
         assert path_collision_free(load_scenario(case.scenario), doc.waypoints)
         m1 = wpl.loads((out / f"{name}.waypoints").read_text())
