@@ -47,6 +47,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from planners import prisms
 from planners.obstacle_planners._field import ObstacleField
 from planners.obstacle_planners._rollout import Termination, default_termination, finish, rollout
 from planners.plan import register_planner
@@ -130,6 +131,12 @@ def obstacle_terms(fld: ObstacleField, q: FloatArray, t: FloatArray | float,
         rhos.append(rho_m)
         aways.append(away_m)
         acts.append(np.ones_like(rho_m, dtype=bool))
+    ps = prisms.prism_set(fld.scenario)
+    if ps is not None and q.ndim == 1:  # prism and zone footprints, within their band
+        rho_p, away_p, band = prisms.horizontal_vectors(ps, q)
+        rhos.append(rho_p)
+        aways.append(away_p)
+        acts.append(band)
     if extra_centers is not None and len(extra_centers):
         d = q[..., None, :] - extra_centers
         dist = np.linalg.norm(d, axis=-1)

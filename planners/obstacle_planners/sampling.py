@@ -48,6 +48,7 @@ from numpy.typing import NDArray
 from planners.obstacle_planners._field import ObstacleField, segments_hit_cylinders
 from planners.obstacle_planners._rollout import finish
 from planners.plan import register_planner
+from planners.prisms import legs_clear as prism_legs_clear
 from planners.result import PlanResult
 from planners.scenario import Scenario
 
@@ -132,6 +133,9 @@ class _Geometry:
             if not self.f.legs_clear(a[None], b[None])[0]:
                 return False
         elif self.r.size and segments_hit_cylinders(a, b, self.c, self.r, self.h):
+            return False
+        sc = self.f.scenario
+        if (sc.prisms or sc.no_fly_zones) and not prism_legs_clear(sc, a, b):
             return False
         if self.moving:
             n = max(2, int(np.ceil(np.linalg.norm(b - a) / 0.5)) + 1)
