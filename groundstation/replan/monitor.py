@@ -29,6 +29,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from groundstation.link.errors import LinkError
 from groundstation.replan.knowledge import Knowledge
 from groundstation.replan.predict import Conflict, ReplanParams, first_conflict, timed_samples
 from groundstation.replan.replanner import Route, replan, route_of, static_part
@@ -187,7 +188,7 @@ class ReplanMonitor:
         nan = float("nan")
         if not out.ok or out.check is None:
             if not self.holding:
-                with contextlib.suppress(Exception):
+                with contextlib.suppress(LinkError):
                     await self.vehicle.action.hold()
                 self.holding, self._hold_cause = True, c
                 self._record("hold", cause, out.reason, "", reveal_w, reveal_s, detect, nan, nan, out, 0.0,
@@ -196,16 +197,23 @@ class ReplanMonitor:
         t0 = time.monotonic()
         items = list(out.check.mission.items)
         self._uploading = True
-        until = time.monotonic() + 5.0
-        self._recent[len(self.route.mission.items)] = until
+        self._recent[len(self.route.mission.items)] = time.monotonic() + 5.0
         try:
-            await self.vehicle.mission.upload(items, verify=False)
+            # read back: an upload the vehicle did not take must not pass for one
+            await self.vehicle.mission.upload(items, verify=True)
             self.route = route_of(self.static, out.check.mission)
+            self._recent[len(items)] = time.monotonic() + 5.0
+            await self.vehicle.action.start_mission(out.first_seq, len(items) - 1)
+        except LinkError as e:
+            if not self.holding:
+                with contextlib.suppress(LinkError):
+                    await self.vehicle.action.hold()
+                self.holding, self._hold_cause = True, c
+            self._record("failed", cause, f"upload: {e}", out.how, reveal_w, reveal_s, detect, nan, nan, out,
+                         time.monotonic() - t0, remaining, out.path)
+            return
         finally:
             self._uploading = False
-            self._recent[len(items)] = time.monotonic() + 5.0
-        last = len(items) - 1
-        await self.vehicle.action.start_mission(out.first_seq, last)
         accepted = time.monotonic()
         self._latency_s = max(self._latency_s, accepted - detect)
         self._last_replan_sim = now_sim
