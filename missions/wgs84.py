@@ -26,11 +26,13 @@ Choices where the data is silent:
 * Above-ground altitudes are taken over the terrain under the point (flat ground
   ``z = 0`` without terrain); a prism's ``height`` (and AGL ``zmin``/``zmax``) over the
   lowest ground under its vertices for the bottom and the highest for the top, so the
-  solid covers the building on a slope; the bounds' altitudes over the ground at home.
+  solid covers the building on a slope; the bounds' lower altitude over the lowest and
+  the upper over the highest ground of a 65 x 65 grid over the box.
 * The bounds' lat/lon box becomes the smallest local box holding its corners and edge
   midpoints (at city scale the box's edges bend by millimetres).
 * Moving obstacles and timed zones have local-frame motion parameters and are refused
-  in the WGS84 form.
+  in the WGS84 form. The ``terrain`` table passes through as it is: a DEM is placed by
+  its own CRS; analytic peaks and grids stay in local metres around home.
 """
 
 from __future__ import annotations
@@ -44,6 +46,7 @@ from missions.convert import geodetic_to_enu
 from planners.scenario import Home
 
 FRAMES = ("local", "wgs84")
+_BOUNDS_GRID = 65
 REFERENCES = ("amsl", "agl")
 _LOCAL_ONLY = ("moving_obstacles", "timed_zones")
 
@@ -153,10 +156,12 @@ def _bounds(ctx: Any, f: _Frame, b: Mapping[str, Any]) -> dict[str, list[float]]
     lon = np.array([w, (w + e) / 2, e, e, e, (w + e) / 2, w, w])
     xy = f.xy(np.column_stack([lat, lon]))
     lo_alt, hi_alt = ctx.vec(b["alt"], "bounds.alt", 2)
-    at_home = np.zeros((1, 2))
-    return {"x": [float(xy[:, 0].min()), float(xy[:, 0].max())],
-            "y": [float(xy[:, 1].min()), float(xy[:, 1].max())],
-            "z": [f.z(lo_alt, at_home), f.z(hi_alt, at_home)]}
+    x0, x1, y0, y1 = (float(xy[:, 0].min()), float(xy[:, 0].max()),
+                      float(xy[:, 1].min()), float(xy[:, 1].max()))
+    gx, gy = np.meshgrid(np.linspace(x0, x1, _BOUNDS_GRID), np.linspace(y0, y1, _BOUNDS_GRID))
+    grid = np.column_stack([gx.ravel(), gy.ravel()])
+    return {"x": [x0, x1], "y": [y0, y1],
+            "z": [f.z(lo_alt, grid, np.min), f.z(hi_alt, grid, np.max)]}
 
 
 def _cylinder(ctx: Any, f: _Frame, o: Mapping[str, Any], key: str) -> dict[str, Any]:

@@ -144,3 +144,15 @@ def test_import_geojson_cli_bad_geometry_exit_2_no_file(tmp_path, monkeypatch, c
                             "--out", str(good), "--home-alt", "410")
     assert code == 0 and "34 buildings, 1 no-fly zones" in stdout, err
     assert load_scenario(str(good)).prisms == load_scenario("city").prisms
+
+
+def test_emulator_world_counts_a_building_as_a_solid():
+    from sitl.emulator.world import World
+
+    sc = load_scenario("city")
+    world = World(sc, sc.home)
+    c = np.mean(sc.prisms[3].vertices, axis=0)
+    inside, street = np.array([c[0], c[1], 10.0]), np.array([-10.0, -10.0, 10.0])
+    assert world.clearances(inside)[0] <= 0.0
+    assert world.clearances(street)[0] == pytest.approx(float(np.hypot(*(np.array(sc.prisms[0].vertices[0])
+                                                                        - street[:2]))), abs=0.5)

@@ -177,3 +177,16 @@ def test_wgs84_refuses_local_only_keys():
     doc["moving_obstacles"] = []
     with pytest.raises(ScenarioError, match="moving_obstacles: not supported in a wgs84 scenario"):
         scenario_from_dict(doc)
+
+
+def test_wgs84_agl_follows_the_terrain():
+    text = WGS.format(ref="agl", lo=0, hi=300, alt=25, zlo=50) + """
+[terrain]
+peaks = [{ center = [0, 0], height = 40, spread = [200, 200] }]
+"""
+    sc = loads(text)
+    ground = float(sc.terrain_height(0.0, 0.0))
+    assert ground == pytest.approx(40.0) and sc.start[2] == pytest.approx(ground + 25.0)
+    g = sc.terrain_height(*np.asarray(sc.prisms[0].vertices).T)
+    assert sc.prisms[0].zmin == pytest.approx(g.min()) and sc.prisms[0].zmax == pytest.approx(g.max() + 30.0)
+    assert sc.goal[2] == pytest.approx(float(sc.terrain_height(*sc.goal[:2])) + 25.0)
