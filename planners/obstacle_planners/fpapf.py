@@ -69,7 +69,11 @@ inside the margins. What we changed, and why:
   it, where both parts of the step are at their bounds), so the run of free steps up
   to the point where a wall comes within that radius (``CylinderIndex.wall_distance``)
   is taken as one leg: the same positions, without the intermediate waypoints
-  (``extra["free_steps"]`` counts the steps it stands for).
+  (``extra["free_steps"]`` counts the steps it stands for). The same argument holds
+  with obstacles in range when that point and the middle of its leg are outside every
+  margin and tabu sphere (penalty 0): the fitness is at least the distance to the goal,
+  which the point minimises, so it is the swarm's optimum and is taken without sampling
+  (the APF part still feels the repulsion).
 * The rollout's step budget grows with the route (``Termination.max_steps_per_m``): at
   10,000 cylinders the route is 8 km, over 2,000 steps of 2.85 m.
 * Shortcut candidates within ``shortcut_horizon_m`` of arc length (linear, not
@@ -338,9 +342,21 @@ class _Stepper:
         if self.closed_form and not self.near.radii.size and not self.tabu_near(q):
             return self.free_step(q)
         q_apf = self.apf_point(q, t)
-        g_best = self.pso(q_apf, q, t)
+        g_best = self.known_optimum(q, t) if self.closed_form else None
+        if g_best is None:
+            g_best = self.pso(q_apf, q, t)
         q_next = self.p.alpha * q_apf + (1.0 - self.p.alpha) * g_best
         return self.guard(q, t, q_next, g_best)
+
+    def known_optimum(self, q: FloatArray, t: float) -> FloatArray | None:
+        """The swarm's optimum when it is known: the reach ball's point nearest the goal,
+        if no penalty applies there (nor at the middle of its leg). Every candidate's
+        fitness is at least its distance to the goal, which that point minimises."""
+        x = q + _bound_norm(self.goal - q, self.p.reach_m)
+        if not np.array_equal(self.f.clip(x), x):
+            return None  # the bounds cut the ball: the minimiser may be elsewhere
+        self.nfev += 1
+        return x if float(self.penalty(x[None], q, t)[0]) == 0.0 else None
 
     def tabu_near(self, q: FloatArray) -> bool:
         r = self.p.reach_m + self.p.tabu_radius_m
