@@ -56,10 +56,11 @@ def planners_for(scenario: Scenario) -> list[str]:
     return planner_names(scenario.kind)
 
 
-#: Terrain scenarios' default planner: the paper's AHAPSO, the one method with 100 % success
-#: on map1, map2 and spso in 30 runs each at equal evaluations (15,050 per plan;
-#: docs/optimizer-study.md, README "Default planner"). pygmo's CMA-ES has the lowest mean
-#: cost on map1 and map2 but left spso's altitude band in 4 of 30 runs.
+#: Terrain scenarios' default planner: the paper's AHAPSO. In 30 runs per map at equal
+#: evaluations (15,050 per plan; docs/optimizer-study.md section 4, README "Default
+#: planner") it succeeded on map1, map2 and spso every time, with the lowest mean cost of
+#: the methods that did. pygmo's CMA-ES has the lowest mean on map1 and map2 but left
+#: spso's altitude band in 4 of 30 runs.
 TERRAIN_DEFAULT = "ahapso"
 #: Obstacle scenarios' default planner: the paper's FPAPF.
 OBSTACLE_DEFAULT = "fpapf"

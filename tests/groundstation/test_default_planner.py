@@ -1,5 +1,5 @@
 """The default planner: one choice (``pipeline.planning.default_planner``) for the CLI, the
-app and the demo; AHAPSO on terrain (issue 24's study: the one method with 100 % success
+app and the demo; AHAPSO on terrain (issue 24's study: 100 % success
 on map1, map2 and spso at equal evaluations), FPAPF on obstacle scenarios."""
 
 from __future__ import annotations
