@@ -58,9 +58,11 @@ IntArray = NDArray[np.intp]
 #: Most vertices in one ring of a footprint. OpenStreetMap ways have at most 2,000 nodes;
 #: a ring of more is a tracing, not a building, and each vertex costs every query.
 MAX_RING_VERTICES = 10_000
-#: Samples per screened run of :func:`prism_clearance` (one polyline per run is queried
-#: against the tree instead of every sample): 16 keeps the query count 16x below the
-#: sample count while a run of a swarm's dense samples stays a few metres long.
+#: Samples per screened run of :func:`prism_clearance` (one bounding box per run, widened
+#: by the run's largest reach, is queried against the tree instead of every sample): 16
+#: keeps the query count 16x below the sample count while a run of a swarm's dense
+#: samples stays a few metres long; a per-point bounding-box test then drops the pairs
+#: beyond each sample's own reach before any edge is looked at.
 RUN_SAMPLES = 16
 #: Candidate (point, edge) distances computed at once (two float64 arrays of this many
 #: elements: 64 MB); more are taken in chunks.
@@ -85,6 +87,7 @@ class PrismSet:
     tree: shapely.STRtree
     n_prisms: int
     names: tuple[str, ...]
+    bbox: FloatArray  # (n, 4) xmin, ymin, xmax, ymax
     memo: dict[str, Any] = field(default_factory=dict)  # last solids_near query
 
     def __len__(self) -> int:
@@ -131,7 +134,8 @@ def _from_polygons(polys: NDArray[Any], zmin: FloatArray, zmax: FloatArray, n_pr
         edge_a[i, :len(a)], edge_b[i, :len(b)] = a, b
         edge_a[i, len(a):] = edge_b[i, len(b):] = a[0]  # zero-length padding at a vertex
     return PrismSet(polygons=polys, zmin=zmin, zmax=zmax, edge_a=edge_a, edge_b=edge_b,
-                    tree=shapely.STRtree(polys), n_prisms=n_prisms, names=names)
+                    tree=shapely.STRtree(polys), n_prisms=n_prisms, names=names,
+                    bbox=np.asarray(shapely.bounds(polys), dtype=float).reshape(-1, 4))
 
 
 #: Segments per quarter circle of a grown footprint's rounded corners (shapely's default).
@@ -192,23 +196,6 @@ def _pair_distances(ps: PrismSet, xyz: FloatArray, gi: IntArray) -> FloatArray:
     return out
 
 
-def _runs(xy: FloatArray) -> NDArray[Any]:
-    """Polylines through consecutive runs of :data:`RUN_SAMPLES` points (the last run
-    shorter); a run of one point is a point."""
-    n = len(xy)
-    n_runs = -(-n // RUN_SAMPLES)
-    idx = np.arange(n) // RUN_SAMPLES
-    sizes = np.bincount(idx, minlength=n_runs)
-    geoms = np.empty(n_runs, dtype=object)
-    multi = sizes >= 2
-    if multi.any():
-        keep = multi[idx]
-        geoms[multi] = shapely.linestrings(xy[keep], indices=idx[keep])
-    if (~multi).any():
-        geoms[~multi] = shapely.points(xy[(~multi)[idx]])
-    return geoms
-
-
 def prism_clearance(scenario: Scenario, points: ArrayLike,
                     reach: ArrayLike | None = None) -> FloatArray:
     """3-D distance to the nearest prism or no-fly zone, shape ``points.shape[:-1]``.
@@ -245,9 +232,13 @@ def prism_clearance(scenario: Scenario, points: ArrayLike,
     if rows.size == 0:
         return out.reshape(shape)
     xyz = flat[rows]
-    runs = _runs(xyz[:, :2])
-    run_reach = np.maximum.reduceat(bound, np.arange(0, len(rows), RUN_SAMPLES))
-    ri, gi = ps.tree.query(runs, predicate="dwithin", distance=run_reach)
+    # each run of samples as its bounding box widened by its largest reach: a bounding-box
+    # query (no GEOS distance per candidate); the per-point filter below does the rest
+    starts = np.arange(0, len(rows), RUN_SAMPLES)
+    r = np.maximum.reduceat(bound, starts)
+    boxes = shapely.box(np.minimum.reduceat(xyz[:, 0], starts) - r, np.minimum.reduceat(xyz[:, 1], starts) - r,
+                        np.maximum.reduceat(xyz[:, 0], starts) + r, np.maximum.reduceat(xyz[:, 1], starts) + r)
+    ri, gi = ps.tree.query(boxes)
     if ri.size == 0:
         return out.reshape(shape)
     # expand (run, solid) pairs to (point, solid) pairs
@@ -255,6 +246,13 @@ def prism_clearance(scenario: Scenario, points: ArrayLike,
     pi = (ri[:, None] * RUN_SAMPLES + k).reshape(-1)
     gg = np.repeat(gi, RUN_SAMPLES)
     ok = pi < len(rows)
+    pi, gg = pi[ok], gg[ok]
+    # per point: drop the pairs whose bounding box (and band) is already beyond its reach
+    p3, box = xyz[pi], ps.bbox[gg]
+    dx = np.maximum(np.maximum(box[:, 0] - p3[:, 0], p3[:, 0] - box[:, 2]), 0.0)
+    dy = np.maximum(np.maximum(box[:, 1] - p3[:, 1], p3[:, 1] - box[:, 3]), 0.0)
+    dz = np.maximum(np.maximum(p3[:, 2] - ps.zmax[gg], ps.zmin[gg] - p3[:, 2]), 0.0)
+    ok = dx * dx + dy * dy + dz * dz <= bound[pi] * bound[pi] * (1 + 1e-9) + 1e-12  # rounding
     pi, gg = pi[ok], gg[ok]
     d = _pair_distances(ps, xyz[pi], gg)
     best = np.full(len(rows), np.inf)
