@@ -7,7 +7,8 @@ length
     L, the summed leg lengths (m).
 min_clearance, avg_clearance
     D_min and D_avg: the minimum and the arc-length average of the safety distance
-    ``geometry.obstacle_clearance`` over the samples (waypoints included). The ground
+    ``geometry.obstacle_clearance`` (cylinders, prisms, no-fly zones) over the samples
+    (waypoints included). The ground
     counts only on terrain scenarios (on the flat ground of Env 1-4 the paper's safety
     distance is to the obstacles). With moving obstacles the clearance is time-aware:
     each sample is taken at the time the vehicle reaches it at cruise speed

@@ -26,14 +26,17 @@ Queries (the conventions of ``planners.geometry``):
 What shapely 2 buys (a dependency since issue 22):
 
 * ``STRtree``: the candidate (query, prism) pairs come from one bulk query in C per
-  call (``predicate="intersects"`` for legs, ``"dwithin"`` with a distance per query for
-  clearances), so the work of a segment check or a cost evaluation grows with the
-  prisms *near* the path, not with all the prisms of a city.
+  call (``predicate="intersects"`` for legs; widened bounding boxes of runs of samples
+  for clearances; ``query_nearest`` for an unbounded search), so the work of a segment
+  check or a cost evaluation grows with the prisms *near* the path, not with all the
+  prisms of a city (measured on a loaded machine: a 50 x 12 swarm's cost on random
+  fields of 100, 1,000 and 10,000 boxes at one density took 3.0, 5.6 and 15 s; on the
+  bundled city 3.8x Env 3's 25 cylinders in the same run).
 * GEOS predicates on arrays (``shapely.intersects``, ``intersection``): robust,
   exact segment/polygon tests for any simple polygon with holes, which a hand-written
   crossing test gets wrong on collinear edges and vertices.
-* ``is_valid_reason``/``make_valid``-grade validation for imported footprints
-  (``missions.geojson``).
+* ``is_valid_reason`` for imported footprints (``missions.geojson``): a
+  self-intersection is named with where it is.
 
 The per-point distances on the candidate pairs are numpy (every ring's edges padded to
 one array per prism): creating one GEOS point per sample costs more than the distance
