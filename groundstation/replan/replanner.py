@@ -100,13 +100,19 @@ def planning_scenario(static: Scenario, knowledge: Knowledge, *, now_sim: float,
     m = params.margin_m
     cyl: list[Cylinder] = []
     rad: list[Radar] = []
+    ends = np.array([start, goal], dtype=float)
     for kz in knowledge.zones.values():
         z = kz.zone
+        # the margin, unless the start or goal is within it (a vehicle that held or was
+        # pushed inside the margin must be able to leave)
         if z.kind == "cylinder":
-            cyl.append(Cylinder(center=(z.center[0], z.center[1]), radius=z.radius + m, height=z.height + m))
+            inside = (np.hypot(ends[:, 0] - z.center[0], ends[:, 1] - z.center[1]) <= z.radius + m) & (
+                ends[:, 2] <= z.height + m)
+            mm = 0.0 if inside.any() else m
+            cyl.append(Cylinder(center=(z.center[0], z.center[1]), radius=z.radius + mm, height=z.height + mm))
         else:
-            rad.append(Radar(center=z.center, radius=z.radius + m))
-    ends = np.array([start, goal], dtype=float)
+            inside = np.linalg.norm(ends - np.asarray(z.center), axis=1) <= z.radius + m
+            rad.append(Radar(center=z.center, radius=z.radius + (0.0 if inside.any() else m)))
     for tr in knowledge.tracks.values():
         for tau in np.arange(0.0, params.horizon_s + 1e-9, _TRACK_STEP_S):
             c = tr.predict(now_sim + tau)

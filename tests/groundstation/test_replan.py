@@ -208,3 +208,36 @@ def test_no_safe_route_ends_in_a_hold_not_a_collision():
     assert mon.records[0].outcome == "hold" and mon.records[0].cause.startswith("zone 1")
     e, n, _ = st.position_enu
     assert np.hypot(e - 190.0, n - 190.0) > 30.0 + 1.0
+
+
+@pytest.mark.slow
+def test_replan_goes_around_a_known_zone_and_refuses_when_the_goal_is_walled_in():
+    from groundstation.pipeline.build import build_mission
+    from groundstation.replan.replanner import gate_scenario, replan, route_of, static_part
+    from planners.geometry import first_collision
+    from planners.plan import plan
+
+    st = static_part(load_scenario("env3-popup"))
+    path = plan(st, "fpapf", rng=np.random.default_rng(0)).path
+    route = route_of(st, build_mission(st, path).mission)
+    pos = path[0] + 0.3 * (path[1] - path[0])
+    remaining = route.remaining(2, pos)
+    kn = Knowledge(home=st.home)
+    zone = load_scenario("env3-popup").timed_zones[0]
+    kn.zones[1] = KnownZone(ident=1, zone=zone, sim_s=0.0, wall_s=0.0)
+    p = ReplanParams()
+    pts, tau = timed_samples(remaining, st.vehicle, spacing_m=1.0, horizon_s=1e9)
+    c = first_conflict(pts, tau, 0.0, kn, p)
+    assert c is not None  # the old route runs through the zone
+    out = replan(st, kn, now_sim=0.0, vehicle_pos=pos, remaining=remaining, conflict=c, params=p, lead_s=3.0,
+                 lands=True, rng=np.random.default_rng(1))
+    assert out.ok, out.reason
+    assert first_collision(gate_scenario(st, kn), out.path) is None
+    assert np.allclose(out.path[0], pos) and np.allclose(out.path[-1], remaining[-1], atol=1e-6)
+    # a zone over the goal: nothing to fly to, the answer is no route (the monitor holds)
+    kn.zones[2] = KnownZone(ident=2, zone=TimedZone(kind="cylinder", center=(190.0, 190.0, 0.0), radius=30.0,
+                                                     height=90.0), sim_s=0.0, wall_s=0.0)
+    c = first_conflict(pts, tau, 0.0, kn, p)
+    out = replan(st, kn, now_sim=0.0, vehicle_pos=pos, remaining=remaining, conflict=c, params=p, lead_s=3.0,
+                 lands=True, rng=np.random.default_rng(1))
+    assert not out.ok and out.path is None and out.reason
