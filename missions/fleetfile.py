@@ -294,5 +294,14 @@ def plan_loads(text: str) -> FleetPlanDoc:
                         dt=dt, extra=dict(d["extra"]) if isinstance(d.get("extra"), dict) else {})
 
 
-__all__ = ["FleetFileError", "FleetPlanDoc", "FleetSpec", "PLAN_KIND", "PlannedVehicle", "dumps", "is_fleet_plan",
+def launch_points(text: str, *, source: str = "") -> list[tuple[int, tuple[float, float]]]:
+    """(sysid, launch point x, y) of every vehicle of a fleet plan (JSON) or fleet file (TOML)."""
+    if is_fleet_plan(text):
+        doc = plan_loads(text)
+        return [(v.sysid, (float(v.waypoints[0][0]), float(v.waypoints[0][1]))) for v in doc.vehicles]
+    spec = loads(text, source=source)
+    return [(v.sysid, (float(v.start[0]), float(v.start[1]))) for v in spec.vehicles]
+
+
+__all__ = ["FleetFileError", "launch_points", "FleetPlanDoc", "FleetSpec", "PLAN_KIND", "PlannedVehicle", "dumps", "is_fleet_plan",
            "loads", "plan_dumps", "plan_loads"]

@@ -2,7 +2,7 @@
 
 ``plan_fleet(scenario, vehicles, params, rng=..., timing=...) -> FleetPlan``. Every
 vehicle is first planned alone with a registered planner (its own start and goal on the
-shared scenario); then, in priority order, each later vehicle treats the earlier ones'
+shared scenario; the straight line when nothing is in its way); then, in priority order, each later vehicle treats the earlier ones'
 *time-parameterised* tracks as moving obstacles and picks the cheapest manoeuvre of its
 own that keeps every pair at least ``min_separation_m + margin_m`` apart at every
 sample, allowing each track to run up to ``timing_tolerance_s`` early or late.
@@ -480,7 +480,9 @@ def plan_fleet(scenario: Scenario, vehicles: Sequence[FleetVehicle], params: Fle
     solos = []
     for v, r in zip(vehicles, rngs, strict=True):
         sc = vehicle_scenario(scenario, v)
-        res = plan(sc, planner, params=budget, rng=r)
+        res = _straight(sc)
+        if res is None:
+            res = plan(sc, planner, params=budget, rng=r)
         for name in fallbacks:
             if res.success:
                 break
@@ -512,6 +514,19 @@ def plan_fleet(scenario: Scenario, vehicles: Sequence[FleetVehicle], params: Fle
     return FleetPlan(members=ordered, params=p, status="failed" if reasons else "exact",
                      reason="; ".join(reasons), min_separation_m=least, runtime_s=time.perf_counter() - t0,
                      solo_runtime_s=t_solo, extra={"planner": planner, "priority": [vehicles[i].name for i in order]})
+
+
+def _straight(sc: Scenario) -> PlanResult | None:
+    """The straight line start -> goal when it passes the geometric checks (nothing to
+    plan: it is the shortest path), else None."""
+    from planners.cost import cost_dict
+    from planners.metrics import path_metrics
+
+    path = np.array([sc.start, sc.goal], dtype=float)
+    if geometric_reason(sc, path):
+        return None
+    return PlanResult(planner="straight", path=path, status="exact", cost=cost_dict(sc, path),
+                      metrics=path_metrics(sc, path))
 
 
 def _deconflict(scenario: Scenario, v: FleetVehicle, solo: PlanResult, committed: list[FleetMember],

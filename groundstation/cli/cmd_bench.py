@@ -203,6 +203,39 @@ def bench_scale_cmd(
     write_results(json, report.to_dict())
 
 
+# ----------------------------------------------------------------------------- bench fleet
+@bench_app.command("fleet")
+def bench_fleet_cmd(
+    vehicles: Annotated[str, typer.Option("--vehicles", help="comma-separated fleet sizes")] = "2,5,10,20",
+    scenarios: Annotated[str, typer.Option("--scenarios", help="comma-separated scenarios")] = "map1,env3",
+    runs: Annotated[int, typer.Option("--runs", min=1, help="plans per scenario and size")] = 10,
+    fly_runs: Annotated[int | None, typer.Option("--fly-runs", min=0, help="of which flown on the emulator (default: all)")] = None,
+    strategy: Annotated[str, typer.Option("--strategy", help="layers | delay | earliest")] = "layers",
+    seed: Annotated[int, typer.Option("--seed")] = 0,
+    json: Annotated[Path | None, typer.Option("--json", help="write the table and runs as JSON (- for stdout)")] = None,
+) -> None:
+    """Crossing fleets: plan time, extra length vs solo, separation planned and flown, missions completed."""
+    from groundstation.experiments.common import names
+    from groundstation.experiments.fleet import FleetBenchSettings, run_fleet_bench
+
+    def show(name: str, n: int, i: int, row: dict[str, Any]) -> None:
+        typer.echo(f"{name} n={n} run {i + 1}: {row['status']} in {row['plan_s']:.2f} s"
+                   + (f", flown: {row['completed']}/{row['flown']} completed, {row['separation_losses']} losses"
+                      if "flown" in row else ""), err=True)
+
+    with experiment_errors():
+        try:
+            sizes = tuple(int(s) for s in names(vehicles, "--vehicles"))
+        except ValueError:
+            raise ExperimentInputError(f"--vehicles: expected comma-separated integers, got {vehicles!r}") from None
+        settings = FleetBenchSettings(vehicles=sizes, scenarios=names(scenarios, "--scenarios"), runs=runs,
+                                      fly_runs=fly_runs, seed=seed, strategy=strategy)
+        check_bench_outputs(None, json)
+        report = run_fleet_bench(settings, on_run=show)
+    typer.echo(report.text(), err=is_stdout(json))
+    write_results(json, report.to_dict())
+
+
 # ----------------------------------------------------------------------------- bench replan
 @bench_app.command("replan")
 def bench_replan_cmd(

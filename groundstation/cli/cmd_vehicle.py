@@ -1,5 +1,7 @@
 """CLI commands (filled by its issue)."""
 
+import typing
+
 import typer
 
 from groundstation.cli.app import app, bench_app  # noqa: F401
@@ -36,6 +38,12 @@ def sitl_command(
                                           "charge, percent (PX4 BAT_LOW_THR 15 %; 0: off)."),
     json_out: bool = typer.Option(False, "--json", help="Print the status as one JSON object "
                                   "per second on stdout instead of a status line."),
+    vehicles: int = typer.Option(1, "--vehicles", help="Emulate N vehicles (sysids from --sysid up) "
+                                 "behind the one endpoint, in one world."),
+    port_per_vehicle: bool = typer.Option(False, "--port-per-vehicle", help="With --vehicles: each "
+                                          "vehicle also on its own port (the endpoint's port + 1, + 2, ...)."),
+    fleet: str | None = typer.Option(None, "--fleet", help="Fleet plan or fleet file: one vehicle per "
+                                     "entry (its sysid) on its launch point."),
 ) -> None:
     """Run an emulated vehicle on loopback UDP until Ctrl-C (MAVLink 2, MAVSDK/QGC/MAVProxy)."""
     import asyncio
@@ -68,7 +76,15 @@ def sitl_command(
         # a bare HOST:PORT gets the option's scheme
         urls = [f"udpout:{u}" if u.count(":") == 1 else u for u in connect or []]
         urls += [f"udpin:{u}" if u.count(":") == 1 else u for u in listen or []]
-        emu = Emulator(cfg, urls or ["udpout:127.0.0.1:14550"], rng=make_rng(seed), scenario=sc)
+        emu: typing.Any  # an Emulator, or a FleetEmulator (same start/stop/status/check)
+        if vehicles != 1 or port_per_vehicle or fleet:
+            from sitl.emulator.fleet import fleet_emulator
+
+            emu = fleet_emulator(cfg, urls or ["udpout:127.0.0.1:14550"], vehicles=vehicles,
+                                 port_per_vehicle=port_per_vehicle, fleet_text=_read(fleet) if fleet else None,
+                                 rng=make_rng(seed), scenario=sc)
+        else:
+            emu = Emulator(cfg, urls or ["udpout:127.0.0.1:14550"], rng=make_rng(seed), scenario=sc)
     except (ValueError, EndpointError) as e:  # ScenarioError is a ValueError
         raise UserError(str(e)) from None
 
@@ -77,7 +93,8 @@ def sitl_command(
 
     def show(status) -> None:
         if calls[0] == 0 and not json_out:
-            typer.echo(f"sitl: sysid {cfg.sysid} ({cfg.autopilot}) on "
+            ids = getattr(status, "sysids", (cfg.sysid,))
+            typer.echo(f"sitl: sysid {', '.join(map(str, ids))} ({cfg.autopilot}) on "
                        f"{', '.join(status.addresses)}; Ctrl-C stops", err=True)
         if json_out:
             sys.stdout.write(json.dumps(dataclasses.asdict(status), separators=(",", ":")) + "\n")
@@ -98,6 +115,17 @@ def sitl_command(
         pass
     if not json_out:
         typer.echo("\nsitl: stopped", err=True)
+
+
+def _read(path: str) -> str:
+    from groundstation.cli.app import UserError
+    from groundstation.pipeline import PipelineError
+    from groundstation.pipeline.opening import read_text
+
+    try:
+        return read_text(path)
+    except PipelineError as e:
+        raise UserError(str(e)) from None
 
 
 # -- uavplan upload / download / fly (issue 10: the ground-station link) ---------------

@@ -73,3 +73,88 @@ def verify_fleet(path: Path, *, controllers: tuple[str, ...], dt: float, seed: i
     if not rep.ok:
         bad = [n for n, ok in zip(rep.names, rep.executable, strict=True) if not ok]
         raise JobFailed(f"fleet plan {path.name}: not executable by {', '.join(bad)}")
+
+
+def link_fleet(path: Path, *, connect: str | None, fly: bool, force: bool, no_verify: bool, seed: int,
+               limits: object, speedup: float, timeout: float, max_flight: float | None, json: bool,
+               signing_key: object = None) -> None:
+    """``uavplan upload|fly FLEETPLAN.json [--connect URL]``: every mission to its vehicle
+    (by sysid, read back) through the fleet gate; ``fly`` then starts each at its launch
+    time (the plan's seconds divided by ``speedup``) and follows all until landed. Without
+    ``--connect`` a built-in fleet emulator holds the vehicles on their launch points."""
+    import asyncio
+    import contextlib
+
+    import numpy as np
+
+    from groundstation.cli.vehicle_link import _run
+    from groundstation.pipeline import fleet as fl
+
+    if not speedup > 0:
+        raise UserError("--speedup must be > 0")
+    try:
+        op = fl.open_fleet_plan(path)
+        fc = fl.check_fleet(op, rng=np.random.default_rng(seed))
+    except PipelineError as e:
+        raise UserError(str(e)) from None
+    sysids = tuple(v.sysid for v in op.doc.vehicles)
+
+    async def go():
+        async with contextlib.AsyncExitStack() as stack:
+            url = connect
+            if url is None:
+                url = await stack.enter_async_context(_builtin_fleet(op, speedup))
+                if not json:
+                    typer.echo(f"{'fly' if fly else 'upload'}: built-in fleet emulator on {url} "
+                               f"(speedup {speedup:g})", err=True)
+            links = await fl.connect_fleet(url, sysids, timeout_s=timeout, signing_key=signing_key)
+            for v in links.values():
+                stack.push_async_callback(v.close)
+            if not json:
+                typer.echo(f"{'fly' if fly else 'upload'}: vehicles {', '.join(map(str, sysids))} found", err=True)
+            if not fly:
+                return await fl.upload_fleet(links, fc, force=force, limits=limits, verify=not no_verify)  # type: ignore[arg-type]
+            return await fl.fly_fleet(links, fc, time_scale=1 / speedup, force=force, limits=limits,  # type: ignore[arg-type]
+                                      verify=not no_verify, timeout_s=max_flight)
+
+    result = _run(path, go)
+    del asyncio
+    if not fly:
+        if json:
+            emit_json({"file": str(path), "vehicles": list(sysids), "uploaded": True})
+        else:
+            typer.echo(f"upload: {len(sysids)} missions uploaded and verified")
+        return
+    rows = {sid: (r.outcome if hasattr(r, "outcome") else f"failed: {r}") for sid, r in result.reports.items()}
+    if json:
+        emit_json({"file": str(path), "completed": result.completed, "vehicles": rows})
+    else:
+        for v in op.doc.vehicles:
+            typer.echo(printable(f"fly: {v.name} (sysid {v.sysid}): {rows[v.sysid]}"))
+        typer.echo(f"fly: {result.completed}/{len(sysids)} missions completed")
+    if result.completed != len(sysids):
+        raise typer.Exit(1)
+
+
+def _builtin_fleet(op, speedup: float):
+    """A fleet emulator on a free port in a thread of its own (its simulation must not
+    stall the links' loop), vehicles on the plan's launch points."""
+    import contextlib
+    from dataclasses import replace
+
+    from sitl.emulator.config import config_for_scenario
+    from sitl.emulator.fleet import FleetEmulator, FleetEmulatorThread, fleet_configs
+
+    @contextlib.asynccontextmanager
+    async def run():
+        base = config_for_scenario(op.scenario, speedup=speedup)
+        starts = [(float(v.waypoints[0][0]), float(v.waypoints[0][1])) for v in op.doc.vehicles]
+        cfgs = [replace(c, sysid=v.sysid) for c, v in
+                zip(fleet_configs(base, len(starts), launch_xy=starts), op.doc.vehicles, strict=True)]
+        th = FleetEmulatorThread(FleetEmulator(cfgs, "udpin:127.0.0.1:0", scenario=op.scenario)).start()
+        try:
+            yield f"udpout:127.0.0.1:{th.addresses[0][1]}"
+        finally:
+            th.stop()
+
+    return run()

@@ -194,13 +194,20 @@ def upload_cmd(
     timeout: TimeoutOpt = 5.0,
     json: JsonOpt = False,
 ) -> None:
-    """Upload a mission (with fence and rally) through the pre-flight gate, verified by read-back."""
+    """Upload a mission (with fence and rally) through the pre-flight gate, verified by read-back.
+    A fleet plan: every vehicle's mission to it (by sysid), through the fleet gate."""
     from groundstation.link.mission_protocol import type_name
     from groundstation.link.vehicle import Vehicle
     from groundstation.pipeline import vehicle as ops
+    from groundstation.pipeline.fleet import is_fleet_plan_file
 
     key = _key(signing_key)
     limits = _limits(launch_tolerance, endurance)
+    if is_fleet_plan_file(file):
+        from groundstation.cli.fleet_cli import link_fleet
+
+        return link_fleet(file, connect=connect, fly=False, force=force, no_verify=no_verify, seed=seed,
+                          limits=limits, speedup=1.0, timeout=timeout, max_flight=None, json=json, signing_key=key)
     src = load_source(file, scenario=scenario, seed=seed, rally=rally, fence=fence, simplify=simplify,
                       end=end, frame=frame, speed=speed, force=force)
     _precheck(file, src, force)
@@ -327,7 +334,16 @@ def fly_cmd(
     margin: Annotated[float, typer.Option("--margin", min=0.0, max=1e4,
                                           help="--replan: metres kept from known zones and traffic")] = 3.0,
 ) -> None:
-    """Upload, arm, start and follow a mission until landed, through the pre-flight gate."""
+    """Upload, arm, start and follow a mission until landed, through the pre-flight gate.
+    A fleet plan: every vehicle, each started at its launch time (divided by --speedup)."""
+    from groundstation.pipeline.fleet import is_fleet_plan_file
+
+    if is_fleet_plan_file(file):
+        from groundstation.cli.fleet_cli import link_fleet
+
+        return link_fleet(file, connect=connect, fly=True, force=force, no_verify=no_verify, seed=seed,
+                          limits=_limits(launch_tolerance, endurance), speedup=speedup, timeout=timeout,
+                          max_flight=max_flight, json=json, signing_key=_key(signing_key))
     _fly(file, connect=connect, signing_key=signing_key, no_verify=no_verify, force=force,
          scenario=scenario, seed=seed, build={"rally": rally, "fence": fence, "simplify": simplify,
                                                "end": end, "frame": frame, "speed": speed},

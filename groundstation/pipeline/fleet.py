@@ -17,6 +17,7 @@
 
 from __future__ import annotations
 
+import asyncio
 import math
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -338,7 +339,87 @@ def run_fleet_verify(op: OpenedFleet, *, controllers: tuple[str, ...] = ("pid", 
         raise PipelineError(f"{op.path}: {e}") from None
 
 
+# ----------------------------------------------------------------------------- link and flight
+@dataclass(frozen=True, kw_only=True, eq=False)
+class FleetFlight:
+    """How a fleet's flight went: the upload verdict and per vehicle (by sysid) its
+    flight report, or the exception that ended its flight (a refusal, a lost link)."""
+
+    verdict: Verdict
+    reports: dict[int, Any]
+
+    @property
+    def completed(self) -> int:
+        return sum(1 for r in self.reports.values() if getattr(r, "outcome", None) == "landed")
+
+
+async def connect_fleet(url: str, sysids: tuple[int, ...], *, timeout_s: float = 10.0,
+                        signing_key: Any = None) -> dict[int, Any]:
+    """One link per vehicle (``LinkConfig.target_system``), all to the same ``url``."""
+    from groundstation.link import LinkConfig, Vehicle
+
+    out: dict[int, Any] = {}
+    try:
+        for sid in sysids:
+            out[sid] = await Vehicle.connect(url, config=LinkConfig(target_system=sid), signing_key=signing_key,
+                                             timeout_s=timeout_s)
+    except BaseException:
+        for v in out.values():
+            await v.close()
+        raise
+    return out
+
+
+async def upload_fleet(links: dict[int, Any], fc: FleetCheck, *, force: bool = False,
+                       limits: GateLimits | None = None, verify: bool = True) -> Verdict:
+    """The fleet gate at ``upload`` (each vehicle's state asked), then every mission to its
+    vehicle, each verified by read-back. Raises :class:`Refused` naming the first reason."""
+    from groundstation.pipeline.errors import Refused
+    from groundstation.pipeline.vehicle import upload, vehicle_facts
+
+    facts = {sid: await vehicle_facts(v) for sid, v in links.items()}
+    verdict = fleet_gate(fc, stage="upload", vehicles=facts, limits=limits, force=force)
+    if not verdict.allowed:
+        raise Refused(verdict)
+    for v, c in zip(fc.fleet.doc.vehicles, fc.checks, strict=True):
+        await upload(links[v.sysid], c, force=force, limits=limits, verify=verify)
+    return verdict
+
+
+async def fly_fleet(links: dict[int, Any], fc: FleetCheck, *, time_scale: float = 1.0, force: bool = False,
+                    limits: GateLimits | None = None, verify: bool = True, upload_missions: bool = True,
+                    timeout_s: float | None = None, on_status: Any = None) -> FleetFlight:
+    """Upload every mission (gated), then start each vehicle at its launch time (the
+    plan's seconds times ``time_scale`` wall seconds: 1 for real vehicles, 1/speedup
+    for an emulator) through the gate at ``start``, and follow all until landed."""
+    from groundstation.pipeline.vehicle import fly
+
+    verdict = (await upload_fleet(links, fc, force=force, limits=limits, verify=verify) if upload_missions
+               else fleet_gate(fc, stage="upload", limits=limits, force=force))
+    if not verdict.allowed:
+        from groundstation.pipeline.errors import Refused
+
+        raise Refused(verdict)
+    loop = asyncio.get_running_loop()
+    t0 = loop.time()
+
+    async def one(v: PlannedVehicle, c: MissionCheck) -> Any:
+        await asyncio.sleep(max(0.0, t0 + v.launch_s * time_scale - loop.time()))
+        cb = None if on_status is None else (lambda s, sid=v.sysid: on_status(sid, s))
+        return await fly(links[v.sysid], c, force=force, limits=limits, verify=verify, upload_mission=False,
+                         timeout_s=timeout_s, on_status=cb)
+
+    results = await asyncio.gather(*(one(v, c) for v, c in zip(fc.fleet.doc.vehicles, fc.checks, strict=True)),
+                                   return_exceptions=True)
+    reports: dict[int, Any] = {}
+    for v, r in zip(fc.fleet.doc.vehicles, results, strict=True):
+        if isinstance(r, BaseException) and not isinstance(r, Exception):
+            raise r
+        reports[v.sysid] = r
+    return FleetFlight(verdict=verdict, reports=reports)
+
+
 __all__ = ["FleetCheck", "OpenedFleet", "TIMING_TOLERANCE_S", "check_fleet", "fleet_gate", "fleet_params", "flown",
            "is_fleet_plan_file", "load_fleet", "make_timing", "open_fleet_plan", "plan_document", "plan_summary",
            "planned_tracks", "run_fleet_plan", "run_fleet_verify", "separation_reason", "summary_text",
-           "timing_reason", "write_fleet_plan"]
+           "timing_reason", "write_fleet_plan", "FleetFlight", "connect_fleet", "upload_fleet", "fly_fleet"]

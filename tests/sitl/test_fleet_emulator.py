@@ -1,0 +1,180 @@
+"""The fleet emulator (sitl.emulator.fleet): several vehicles behind one endpoint, a
+deconflicted fleet flown to completion over the link, MAVSDK on one vehicle's own port."""
+
+from __future__ import annotations
+
+import asyncio
+import math
+import socket
+import time
+
+import numpy as np
+import pytest
+
+from groundstation.pipeline import fleet as fl
+from missions.fleetfile import FleetSpec, dumps
+from planners.fleet import FleetVehicle
+from sitl.emulator.config import config_for_scenario
+from sitl.emulator.fleet import FleetEmulator, FleetEmulatorThread, fleet_configs
+
+SPEEDUP = 8.0
+
+CORRIDOR = """name = "corridor"
+kind = "obstacles"
+bounds = { x = [0, 200], y = [0, 200], z = [0, 60] }
+start = [10, 100, 10]
+goal = [190, 100, 10]
+home = { lat = 47.397742, lon = 8.545594, alt = 488.0 }
+obstacles = [
+""" + ",\n".join(f"  {{ center = [{x}, {y}], height = 30, radius = 4 }}"
+                 for x in range(30, 180, 10) for y in (84, 116)) + "\n]\n"
+SWAP = (FleetVehicle(name="a", sysid=1, start=(10, 100, 10), goal=(190, 100, 10)),
+        FleetVehicle(name="b", sysid=2, start=(190, 100, 10), goal=(10, 100, 10)))
+
+
+def free_port(kind: int = socket.SOCK_DGRAM) -> int:
+    with socket.socket(socket.AF_INET, kind) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def wait_for(cond, timeout_s: float, what: str):
+    t_end = time.monotonic() + timeout_s
+    while time.monotonic() < t_end:
+        v = cond()
+        if v:
+            return v
+        time.sleep(0.05)
+    raise AssertionError(f"timed out after {timeout_s} s waiting for {what}")
+
+
+@pytest.fixture(scope="module")
+def corridor_plan(tmp_path_factory):
+    d = tmp_path_factory.mktemp("corridor")
+    (d / "corridor.toml").write_text(CORRIDOR)
+    (d / "swap.toml").write_text(dumps(FleetSpec(vehicles=SWAP)))
+    from groundstation.pipeline.opening import load_scenario
+
+    sc = load_scenario(d / "corridor.toml")
+    spec = fl.load_fleet(d / "swap.toml")
+    plan = fl.run_fleet_plan(sc, spec.vehicles, fl.fleet_params(spec), rng=np.random.default_rng(4))
+    assert plan.success, plan.reason
+    out = d / "plan.json"
+    fl.write_fleet_plan(out, fl.plan_document(plan, sc, scenario_ref=str(d / "corridor.toml"), seed=4))
+    return sc, out
+
+
+def test_swapped_corridor_verified_and_flown_to_completion(corridor_plan):
+    sc, out = corridor_plan
+    op = fl.open_fleet_plan(out)
+    rep = fl.run_fleet_verify(op, controllers=("lqr", "elqr"), dt=0.05, seed=2)
+    assert rep.ok and rep.least_separation_m >= op.doc.min_separation_m, rep.to_dict()
+    fc = fl.check_fleet(op, rng=np.random.default_rng(0), controllers=("lqr", "elqr"))
+    base = config_for_scenario(sc, speedup=SPEEDUP)
+    fe = FleetEmulator(fleet_configs(base, 2, launch_xy=[v.start[:2] for v in SWAP]), "udpin:127.0.0.1:0",
+                       scenario=sc)
+    with FleetEmulatorThread(fe) as t:
+        url = f"udpout:127.0.0.1:{t.addresses[0][1]}"
+
+        async def go():
+            links = await fl.connect_fleet(url, (1, 2), timeout_s=30)
+            try:
+                return await fl.fly_fleet(links, fc, time_scale=1 / SPEEDUP, timeout_s=600)
+            finally:
+                for v in links.values():
+                    await v.close()
+
+        flight = asyncio.run(go())
+        st = t.status()
+    assert flight.completed == 2, {k: getattr(r, "message", r) for k, r in flight.reports.items()}
+    assert st.separation_losses == 0 and st.collisions == 0
+    assert st.least_separation_m >= op.doc.min_separation_m
+    # both ended on their goals (the other's start)
+    for s, v in zip(st.vehicles, SWAP, strict=True):
+        assert math.dist(s.position_enu[:2], v.goal[:2]) < 3.0, s.line()
+
+
+def test_separation_losses_are_counted():
+    """Two vehicles flown at each other through the emulator's own API: one loss."""
+    from sitl.emulator.config import EmulatorConfig
+
+    fe = FleetEmulator(fleet_configs(EmulatorConfig(speedup=1.0), 2, spacing_m=20.0), "udpin:127.0.0.1:0",
+                       separation_m=5.0)
+    for v in fe.vehicles:
+        v.vehicle.arm()
+        v.vehicle.takeoff(10.0)
+    for _ in range(1000):
+        fe._tick(0.0, 0.02, budget_s=math.inf)
+    assert fe.separation_losses == 0 and fe.least_separation_m == pytest.approx(20.0, abs=0.5)
+    fe.vehicles[1].vehicle.pos[0] = fe.vehicles[0].vehicle.pos[0] + 1.0  # step in
+    for _ in range(20):
+        fe._tick(0.0, 0.02, budget_s=math.inf)
+    assert fe.separation_losses == 1  # counted once per entry, not per step
+    assert fe.least_separation_m < 5.0
+
+
+def test_mavsdk_uploads_to_sysid_2_while_sysid_1_flies(corridor_plan):
+    mavsdk = pytest.importorskip("mavsdk")
+    from mavsdk import System
+    from mavsdk.mission_raw import MissionItem as RawItem
+
+    from groundstation.pipeline.build import build_mission
+
+    sc, out = corridor_plan
+    op = fl.open_fleet_plan(out)
+    shared = free_port()
+    base = config_for_scenario(sc, speedup=2.0)
+    fe = FleetEmulator(fleet_configs(base, 2, launch_xy=[v.start[:2] for v in SWAP]),
+                       f"udpout:127.0.0.1:{shared}", port_per_vehicle=True, scenario=sc)
+    with FleetEmulatorThread(fe):
+        one = fe.vehicle(1)
+        items = build_mission(op.scenarios[0], op.doc.vehicles[0].waypoints).mission.items
+
+        async def go():
+            from groundstation.link import LinkConfig, Vehicle
+
+            v1 = await Vehicle.connect(f"udpin:127.0.0.1:{shared}", config=LinkConfig(target_system=1),
+                                       timeout_s=30)
+            try:
+                await v1.mission.upload(list(items))
+                await v1.action.arm()
+                await v1.action.start_mission(0, len(items) - 1)
+                await asyncio.to_thread(wait_for, lambda: one.vehicle.height_m > 3, 30, "sysid 1 in the air")
+                system = System(port=free_port(socket.SOCK_STREAM))
+                await system.connect(system_address=f"udpin://127.0.0.1:{shared + 2}")
+
+                async def connected():
+                    async for state in system.core.connection_state():
+                        if state.is_connected:
+                            return
+                await asyncio.wait_for(connected(), 30)
+                lat, lon = int(round(sc.home.lat * 1e7)), int(round(sc.home.lon * 1e7))
+                mine = [RawItem(0, 6, 22, 1, 1, 0.0, 0.0, 0.0, math.nan, lat, lon, 12.0, 0)] + [
+                    RawItem(i, 6, 16, 0, 1, 0.0, 2.0, 0.0, math.nan, lat + 50 * i, lon, 12.0, 0) for i in range(1, 6)]
+                await asyncio.wait_for(system.mission_raw.upload_mission(mine), 30)
+                back = await asyncio.wait_for(system.mission_raw.download_mission(), 30)
+                flying = one.vehicle.armed and one.vehicle.height_m > 1
+                system._stop_mavsdk_server()
+                return mine, back, flying
+            finally:
+                await v1.close()
+
+        mine, back, flying = asyncio.run(go())
+        assert flying, "sysid 1 stopped flying during sysid 2's upload"
+        assert [(b.seq, b.command, b.x, b.y) for b in back] == [(m.seq, m.command, m.x, m.y) for m in mine]
+        assert len(fe.vehicle(2).missions.items()) == len(mine)
+        assert [int(i.command) for i in one.missions.items()] == [int(i.command) for i in items]
+    del mavsdk
+
+
+@pytest.mark.slow
+def test_cli_upload_and_fly_a_fleet_plan_on_the_builtin_fleet(corridor_plan):
+    from typer.testing import CliRunner
+
+    import groundstation.cli  # noqa: F401
+    from groundstation.cli.app import app
+
+    _, out = corridor_plan
+    r = CliRunner().invoke(app, ["fly", str(out), "--speedup", "4", "--timeout", "30"])
+    assert r.exit_code == 0, r.output
+    assert "fly: 2/2 missions completed" in r.output
