@@ -229,6 +229,7 @@ def scenario_from_dict(d: Mapping[str, Any], *, source: str = "",
     prisms = tuple(_prism(ctx, p, f"prisms[{i}]") for i, p in enumerate(ctx.items(d.get("prisms", []), "prisms")))
     no_fly = tuple(_no_fly(ctx, z, f"no_fly_zones[{i}]")
                    for i, z in enumerate(ctx.items(d.get("no_fly_zones", []), "no_fly_zones")))
+    _check_padding(ctx, prisms + no_fly)
 
     altitude = None
     if "altitude" in d:
@@ -296,6 +297,18 @@ def _rings(ctx: _Ctx, p: Mapping[str, Any], key: str) -> tuple[Any, Any]:
     if why:
         raise ctx.err(f"{key}.vertices", why)
     return ext, holes
+
+
+def _check_padding(ctx: _Ctx, shapes: tuple[Prism | NoFlyZone, ...]) -> None:
+    """Solids x their longest ring within ``planners.prisms.MAX_PADDED_EDGES``."""
+    from planners.prisms import MAX_PADDED_EDGES
+
+    if not shapes:
+        return
+    longest = max(len(s.vertices) + sum(len(h) for h in s.holes) for s in shapes)
+    if len(shapes) * longest > MAX_PADDED_EDGES:
+        raise ctx.err("prisms", f"{len(shapes):,} prisms and zones with up to {longest:,} vertices each: "
+                      f"more than the {MAX_PADDED_EDGES:,} padded edges allowed (simplify the footprints)")
 
 
 def _name(ctx: _Ctx, p: Mapping[str, Any], key: str) -> str:

@@ -61,6 +61,10 @@ IntArray = NDArray[np.intp]
 #: Most vertices in one ring of a footprint. OpenStreetMap ways have at most 2,000 nodes;
 #: a ring of more is a tracing, not a building, and each vertex costs every query.
 MAX_RING_VERTICES = 10_000
+#: Largest ``solids x longest ring`` of one scenario: every solid's edges are padded to the
+#: longest (two float64 arrays of 2 x this many: 128 MB); 10,000 buildings of up to 400
+#: vertices, or 2,000 of up to 2,000 (``missions.scenarios`` refuses more).
+MAX_PADDED_EDGES = 4_000_000
 #: Samples per screened run of :func:`prism_clearance` (one bounding box per run, widened
 #: by the run's largest reach, is queried against the tree instead of every sample): 16
 #: keeps the query count 16x below the sample count while a run of a swarm's dense
@@ -434,6 +438,6 @@ def horizontal_vectors(ps: PrismSet, q: ArrayLike,
 
 
 __all__ = [
-    "MAX_RING_VERTICES", "PrismSet", "build_prism_set", "horizontal_vectors", "legs_clear", "polygon_of",
+    "MAX_PADDED_EDGES", "MAX_RING_VERTICES", "PrismSet", "build_prism_set", "horizontal_vectors", "legs_clear", "polygon_of",
     "prism_clearance", "prism_set", "segments_hit_prisms", "solid_at", "solid_distances", "solids_near",
 ]

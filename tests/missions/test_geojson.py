@@ -190,3 +190,15 @@ peaks = [{ center = [0, 0], height = 40, spread = [200, 200] }]
     g = sc.terrain_height(*np.asarray(sc.prisms[0].vertices).T)
     assert sc.prisms[0].zmin == pytest.approx(g.min()) and sc.prisms[0].zmax == pytest.approx(g.max() + 30.0)
     assert sc.goal[2] == pytest.approx(float(sc.terrain_height(*sc.goal[:2])) + 25.0)
+
+
+def test_too_detailed_footprints_are_refused_before_any_array():
+    from planners.prisms import MAX_PADDED_EDGES
+
+    n = MAX_PADDED_EDGES // 3000 + 1
+    tiny = "\n".join(f"[[no_fly_zones]]\nvertices = [[{10 + i % 80}, 50], [{11 + i % 80}, 50], [{10 + i % 80}, 51]]"
+                     for i in range(n))
+    t = np.linspace(0, 2 * np.pi, 3000, endpoint=False)
+    ring = ", ".join(f"[{50 + 5 * np.cos(a):.6f}, {20 + 5 * np.sin(a):.6f}]" for a in t)
+    with pytest.raises(ScenarioError, match="padded edges allowed"):
+        loads(LOCAL + tiny + f"\n[[prisms]]\nvertices = [{ring}]\nheight = 5\n")
