@@ -10,8 +10,12 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from missions.items import Cmd, Frame, MissionItem, MissionType
-from missions.limits import MAX_MISSION_ITEMS
+from missions.items import GLOBAL_FRAMES, Cmd, Frame, MissionItem, MissionType
+from missions.limits import MAX_DISTANCE_FROM_HOME_M, MAX_MISSION_ITEMS
+
+#: Mean Earth radius (IUGG, m): great-circle distances for the reach check, where the
+#: sphere's 0.5 % error against the ellipsoid does not matter at a 100 km limit.
+EARTH_RADIUS_M = 6_371_008.8
 
 
 class MissionFileError(ValueError):
@@ -103,3 +107,29 @@ class Mission:
 def renumber(items: list[MissionItem] | tuple[MissionItem, ...]) -> tuple[MissionItem, ...]:
     """The same items with ``seq`` 0..n-1."""
     return tuple(it.with_seq(i) for i, it in enumerate(items))
+
+
+def check_reach(mission: Mission) -> Mission:
+    """``mission`` if every positioned item (global frame, lat/lon not 0/0) of its mission,
+    fence and rally lists lies within ``MAX_DISTANCE_FROM_HOME_M`` (great circle) of home;
+    else :class:`MissionFileError` naming the farthest. The mission file readers call it: a
+    position that far is a mistake (a swapped lat/lon, a missing decimal point) no
+    multicopter mission is planned for (``missions/limits.py``)."""
+    import numpy as np
+    from pymap3d.haversine import anglesep
+
+    lat0, lon0, _ = mission.home
+    for name in ("items", "fence", "rally"):
+        pts = [(i, it.x, it.y) for i, it in enumerate(getattr(mission, name))
+               if it.frame in GLOBAL_FRAMES and (it.x, it.y) != (0.0, 0.0)]
+        if not pts:
+            continue
+        idx, lat, lon = (np.array(v, dtype=float) for v in zip(*pts, strict=True))
+        d = np.radians(anglesep(lon0, lat0, lon, lat, deg=True)) * EARTH_RADIUS_M
+        far = int(np.argmax(d))
+        if d[far] > MAX_DISTANCE_FROM_HOME_M:
+            what = "mission item" if name == "items" else f"{name} item"
+            raise MissionFileError(f"{what} {int(idx[far])} ({lat[far]:.7f}, {lon[far]:.7f}) is "
+                                   f"{d[far] / 1000:,.1f} km from home, beyond the "
+                                   f"{MAX_DISTANCE_FROM_HOME_M / 1000:g} km a mission may reach")
+    return mission

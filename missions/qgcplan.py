@@ -27,7 +27,7 @@ from typing import Any
 
 from missions.items import Cmd, Frame, MissionItem, MissionType, wire_problem
 from missions.limits import LimitError, check_nesting
-from missions.mission import Mission, MissionFileError, renumber
+from missions.mission import Mission, MissionFileError, check_reach, renumber
 
 _POLY = {Cmd.NAV_FENCE_POLYGON_VERTEX_INCLUSION: True,
          Cmd.NAV_FENCE_POLYGON_VERTEX_EXCLUSION: False}
@@ -245,9 +245,9 @@ def loads(text: str) -> Mission:
         v = _get(m, key, "mission", (int,), required=False)
         if v is not None:
             opt[name] = v
-    return Mission(home=(home[0], home[1], home[2]), items=items,
-                   fence=_fence_items(gf) if gf is not None else (),
-                   rally=_rally_items(rp) if rp is not None else (), **opt)
+    return check_reach(Mission(home=(home[0], home[1], home[2]), items=items,
+                               fence=_fence_items(gf) if gf is not None else (),
+                               rally=_rally_items(rp) if rp is not None else (), **opt))
 
 
 __all__ = ["dumps", "loads"]

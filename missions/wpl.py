@@ -20,7 +20,7 @@ from __future__ import annotations
 import math
 
 from missions.items import GLOBAL_FRAMES, MissionItem, MissionType, wire_problem
-from missions.mission import Mission, MissionFileError
+from missions.mission import Mission, MissionFileError, check_reach
 
 HEADER = "QGC WPL 110"
 COLUMNS = ("INDEX", "CURRENT", "FRAME", "COMMAND", "P1", "P2", "P3", "P4",
@@ -128,7 +128,7 @@ def loads(text: str) -> Mission:
         problem = wire_problem(it)
         if problem is not None:
             raise MissionFileError(f"line {lineno}: {problem}")
-    return Mission(home=(float(h["LAT"]), float(h["LON"]), float(h["ALT"])), items=items)
+    return check_reach(Mission(home=(float(h["LAT"]), float(h["LON"]), float(h["ALT"])), items=items))
 
 
 __all__ = ["HEADER", "dumps", "loads"]

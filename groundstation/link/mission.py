@@ -213,7 +213,11 @@ class MissionClient:
             diff = compare_missions(items, got, mission_type=mission_type)
             if diff is not None:
                 what = "upload not acknowledged and read-back" if not acked else "read-back"
-                raise MissionVerifyError(f"{type_name(mission_type)} {what} failed: {diff}")
+                # the transfer completed: the vehicle dropped its previous list for this one
+                name = type_name(mission_type)
+                raise MissionVerifyError(f"{name} {what} failed: {diff}; the vehicle now holds "
+                                         f"that differing {name}, not its previous one: upload "
+                                         "again before starting")
         t2 = time.monotonic()
         return UploadReport(mission_type=int(mission_type), count=len(items), verified=verify,
                             acked=acked, retries=retries, upload_s=t1 - t0,

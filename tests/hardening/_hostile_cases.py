@@ -302,9 +302,72 @@ def _injection_cases() -> list[Case]:
     return c
 
 
+# ----------------------------------------------------------------------------- reach
+#: (label, latitude and longitude offsets from HOME in degrees): all beyond 100 km but one
+FAR = [("2 deg north (222 km)", 2.0, 0.0), ("3 deg east (226 km)", 0.0, 3.0), ("1 deg SW (136 km)", -1.0, -1.0),
+       ("0.95 deg north (106 km)", 0.95, 0.0), ("170 deg east", 0.0, 170.0), ("the antipode", -94.795484, 180.0)]
+
+
+def mission_file(tmp: Path, fmt: str, dlat: float, dlon: float, *, n: int = 3, at: int = 1,
+                 rally: bool = False) -> Path:
+    """A ``.waypoints`` or ``.plan`` with ``n`` items near HOME, item ``at`` moved by
+    (dlat, dlon) degrees (or, with ``rally``, one rally point there)."""
+    from missions import qgcplan, wpl
+    from missions.items import Cmd, Frame, MissionItem, MissionType
+    from missions.mission import Mission
+
+    lat0, lon0, alt0 = HOME
+
+    def at_(i: int, far: bool) -> tuple[float, float]:
+        lat, lon = lat0 + 1e-4 * i + (dlat if far else 0.0), lon0 + (dlon if far else 0.0)
+        return max(-90.0, min(90.0, lat)), (lon + 180.0) % 360.0 - 180.0
+
+    items = tuple(MissionItem(seq=i, command=Cmd.NAV_WAYPOINT, frame=Frame.GLOBAL_RELATIVE_ALT,
+                              x=at_(i, i == at and not rally)[0], y=at_(i, i == at and not rally)[1], z=20.0)
+                  for i in range(n))
+    pts = (MissionItem(seq=0, command=Cmd.NAV_RALLY_POINT, frame=Frame.GLOBAL_RELATIVE_ALT, x=at_(0, True)[0],
+                       y=at_(0, True)[1], z=30.0, mission_type=MissionType.RALLY),) if rally else ()
+    m = Mission(home=HOME, items=items, rally=pts)
+    f = tmp / f"far.{fmt}"
+    f.write_text(wpl.dumps(m) if fmt == "waypoints" else qgcplan.dumps(m))
+    return f
+
+
+def _reach_cases() -> list[Case]:
+    c = []
+    cmds: list[tuple[str, Callable[[str], list[str]]]] = [
+        ("import", lambda f: ["import", f]),
+        ("import --scenario", lambda f: ["import", f, "--scenario", "env1"]),
+        ("upload", lambda f: ["upload", f, "--connect", "udpout:127.0.0.1:9", "--timeout", "1"]),
+        ("fly", lambda f: ["fly", f, "--connect", "udpout:127.0.0.1:9", "--timeout", "1"]),
+    ]
+    for label, dlat, dlon in FAR:
+        for fmt in ("waypoints", "plan"):
+            for cname, argv in cmds:
+                if cname == "fly" and label != FAR[0][0]:
+                    continue
+                c.append(Case(f"{fmt} item {label} from home: {cname}",
+                              lambda t, fmt=fmt, dlat=dlat, dlon=dlon, argv=argv:
+                              argv(str(mission_file(t, fmt, dlat, dlon))), 2, "km from home",
+                              fast=(label, fmt, cname) == (FAR[0][0], "plan", "import")))
+    for fmt in ("waypoints", "plan"):
+        c.append(Case(f"{fmt} item 0.85 deg north (95 km): import is fine",
+                      lambda t, fmt=fmt: ["import", str(mission_file(t, fmt, 0.85, 0.0))], 0))
+        c.append(Case(f"{fmt} 500 items, item 400 2 deg north: import",
+                      lambda t, fmt=fmt: ["import", str(mission_file(t, fmt, 2.0, 0.0, n=500, at=400))], 2,
+                      "mission item 400"))
+        c.append(Case(f"{fmt} first item 2 deg north: import",
+                      lambda t, fmt=fmt: ["import", str(mission_file(t, fmt, 2.0, 0.0, at=0))], 2, "mission item 0"))
+    for cname, argv in (cmds[0], cmds[2]):
+        c.append(Case(f"plan rally point 2 deg north: {cname}",
+                      lambda t, argv=argv: argv(str(mission_file(t, "plan", 2.0, 0.0, rally=True))), 2,
+                      "rally item 0"))
+    return c
+
+
 def all_cases() -> list[Case]:
     return [*_reader_cases(), *_size_cases(), *_executor_cases(), *_nesting_cases(), *_mission_cases(),
-            *_injection_cases()]
+            *_injection_cases(), *_reach_cases()]
 
 
 CASES: list[Case] = all_cases()
