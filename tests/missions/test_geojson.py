@@ -195,10 +195,10 @@ peaks = [{ center = [0, 0], height = 40, spread = [200, 200] }]
 def test_too_detailed_footprints_are_refused_before_any_array():
     from planners.prisms import MAX_PADDED_EDGES
 
-    n = MAX_PADDED_EDGES // 3000 + 1
+    n = MAX_PADDED_EDGES // 10_000 + 1  # with one ring of the most vertices a ring may have
     tiny = "\n".join(f"[[no_fly_zones]]\nvertices = [[{10 + i % 80}, 50], [{11 + i % 80}, 50], [{10 + i % 80}, 51]]"
-                     for i in range(n))
-    t = np.linspace(0, 2 * np.pi, 3000, endpoint=False)
+                     for i in range(n - 1))
+    t = np.linspace(0, 2 * np.pi, 10_000, endpoint=False)
     ring = ", ".join(f"[{50 + 5 * np.cos(a):.6f}, {20 + 5 * np.sin(a):.6f}]" for a in t)
     with pytest.raises(ScenarioError, match="padded edges allowed"):
         loads(LOCAL + tiny + f"\n[[prisms]]\nvertices = [{ring}]\nheight = 5\n")

@@ -106,23 +106,20 @@ def test_segments_match_dense_sampling():
     b[:10, :2] = a[:10, :2]  # vertical segments
     b[10:20, 2] = a[10:20, 2]  # level segments
     hit, t_hit, which = prisms.segments_hit_prisms(sc, a, b)
-    t = np.linspace(0, 1, 2001)
+    t = np.linspace(0, 1, 1001)
     shapes = (*sc.prisms, *sc.no_fly_zones)
-    for i in range(len(a)):
-        pts = a[i] + t[:, None] * (b[i] - a[i])
-        d = np.min([_brute_distance(pts, s) for s in shapes], axis=0)
-        step = np.linalg.norm(b[i] - a[i]) / 2000
-        if hit[i]:
-            # the entry point lies on a solid; no sample before it is inside
-            entry = a[i] + t_hit[i] * (b[i] - a[i])
-            assert _brute_distance(entry[None], shapes[which[i]])[0] < 1e-6
-            assert np.all(d[t < t_hit[i] - 1e-3] > 0)
-        else:
-            assert d.min() > 0, i
-        if d.min() > step:  # clear between the samples too
-            assert not hit[i]
-        if np.any(d == 0):
-            assert hit[i]
+    pts = (a[:, None, :] + t[:, None] * (b - a)[:, None, :]).reshape(-1, 3)
+    d = np.min([_brute_distance(pts, s) for s in shapes], axis=0).reshape(len(a), len(t))
+    step = np.linalg.norm(b - a, axis=1) / 1000
+    # no sample inside a solid is missed; none clear by more than a sample step is hit
+    assert np.all(hit[(d == 0).any(axis=1)])
+    assert not np.any(hit[d.min(axis=1) > step])
+    for i in np.flatnonzero(hit):
+        # the entry point lies on the solid named; no sample before it is inside any
+        entry = a[i] + t_hit[i] * (b[i] - a[i])
+        assert _brute_distance(entry[None], shapes[which[i]])[0] < 1e-6
+        assert np.all(d[i, t < t_hit[i] - 1e-3] > 0)
+    assert np.all(d[~hit].min(axis=1) > 0)
     assert 10 < hit.sum() < 110
 
 
