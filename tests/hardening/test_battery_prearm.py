@@ -1,7 +1,7 @@
 """Battery pre-arm check of the emulator (issue 25): below ``arm_min_battery`` (15 %, PX4's
 BAT_LOW_THR) arming is denied with a COMMAND_ACK DENIED and a STATUSTEXT saying why, as
 PX4 and ArduPilot do. Driven over the real link (our Vehicle against the emulator on
-loopback UDP), and through ``uavplan fly`` on the built-in emulator.
+loopback UDP), and through ``uavplan fly`` against ``uavplan sitl --battery 5`` (slow).
 """
 
 from __future__ import annotations
@@ -86,3 +86,49 @@ def test_threshold_and_charge_are_checked(bad):
         EmulatorConfig(arm_min_battery=bad)
     with pytest.raises(ValueError, match="fraction"):
         EmulatorConfig(battery=bad)
+
+
+@pytest.mark.slow
+def test_fly_cli_at_low_battery_the_gate_refuses_and_forced_the_vehicle_denies_arming(tmp_path):
+    """``uavplan fly`` against ``uavplan sitl --battery 5``: the gate's battery check refuses
+    (exit 1, the charge and what the flight needs); with ``--force`` the upload goes ahead
+    and the emulator's pre-arm check denies arming (exit 1, still on the ground)."""
+    import re
+    import subprocess
+    import sys
+
+    from missions import wpl
+    from missions.items import Cmd, Frame, MissionItem
+    from missions.mission import Mission
+
+    home = (47.397742, 8.545594, 488.0)
+    f = tmp_path / "m.waypoints"
+    f.write_text(wpl.dumps(Mission(home=home, items=tuple(
+        MissionItem(seq=i, command=Cmd.NAV_WAYPOINT, frame=Frame.GLOBAL_RELATIVE_ALT,
+                    x=home[0] + 1e-4 * i, y=home[1], z=20.0) for i in range(3)))))
+    cli = [sys.executable, "-c", "from groundstation.console import main; main()"]
+    sitl = subprocess.Popen([*cli, "sitl", "--battery", "5", "--listen", "udpin:127.0.0.1:0"],
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        assert sitl.stdout is not None
+        seen, port = [], None
+        t_end = time.monotonic() + 60
+        while port is None and time.monotonic() < t_end:
+            line = sitl.stdout.readline()
+            seen.append(line)
+            m = re.search(r"udpin:127\.0\.0\.1:(\d+)", line)
+            port = int(m.group(1)) if m and m.group(1) != "0" else None
+        assert port, f"sitl announced no port within 60 s: {seen}"
+        url = f"udpout:127.0.0.1:{port}"
+        p = subprocess.run([*cli, "fly", str(f), "--connect", url, "--timeout", "30"],
+                           capture_output=True, text=True, timeout=180)
+        assert p.returncode == 1, p.stderr
+        assert "battery 5% is not enough" in p.stderr and "Traceback" not in p.stderr
+        p = subprocess.run([*cli, "fly", str(f), "--connect", url, "--timeout", "30", "--force"],
+                           capture_output=True, text=True, timeout=180)
+        assert p.returncode == 1, p.stderr
+        assert "ARM_DISARM refused" in p.stderr and "DENIED" in p.stderr and "Traceback" not in p.stderr
+        assert "landed" not in p.stdout
+    finally:
+        sitl.terminate()
+        sitl.wait(timeout=30)
