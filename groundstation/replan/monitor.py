@@ -77,6 +77,10 @@ class ReplanRecord:
         return f"replan ({self.cause}): {self.outcome}: {self.reason}"
 
 
+class _NoClearLeg(Exception):
+    pass
+
+
 class ReplanMonitor:
     """Replanning for one flight of ``mission`` over ``scenario`` (its static part only)."""
 
@@ -203,8 +207,11 @@ class ReplanMonitor:
             await self.vehicle.mission.upload(items, verify=True)
             self.route = route_of(self.static, out.check.mission)
             self._recent[len(items)] = time.monotonic() + 5.0
-            await self.vehicle.action.start_mission(out.first_seq, len(items) - 1)
-        except LinkError as e:
+            first = self._first_clear_item(out.first_seq)
+            if first is None:
+                raise _NoClearLeg("no clear leg from where the vehicle is now to the new route")
+            await self.vehicle.action.start_mission(first, len(items) - 1)
+        except (LinkError, _NoClearLeg) as e:
             if not self.holding:
                 with contextlib.suppress(LinkError):
                     await self.vehicle.action.hold()
@@ -220,6 +227,30 @@ class ReplanMonitor:
         self.holding, self._hold_cause = False, None
         self._record("resumed" if resume else "replanned", cause, "", out.how, reveal_w, reveal_s, detect,
                      accepted, self.knowledge.sim_now(accepted), out, accepted - t0, remaining, out.path)
+
+    def _first_clear_item(self, first_seq: int) -> int | None:
+        """The first item from ``first_seq`` on that the vehicle, where it is now, reaches
+        on a clear straight leg: a replan that took longer than its lead finds the vehicle
+        past the lead point, and flying back to it may cross what the route went round."""
+        from groundstation.replan.replanner import gate_scenario
+        from planners.geometry import first_collision
+
+        state = self.vehicle_state()
+        if state is None:
+            return first_seq
+        pos, now_sim = state
+        sc = gate_scenario(self.static, self.knowledge)
+        for sq, pt in zip(self.route.seqs, self.route.points, strict=True):
+            if sq < first_seq:
+                continue
+            leg = np.vstack([pos, pt])
+            if first_collision(sc, leg) is not None:
+                continue
+            pts, tau = timed_samples(leg, self.static.vehicle, spacing_m=self.params.spacing_m,
+                                     horizon_s=self.params.horizon_s)
+            if first_conflict(pts, tau, now_sim, self.knowledge, self.params) is None:
+                return sq
+        return None
 
     def _record(self, outcome: str, cause: str, reason: str, how: str, reveal_w: float, reveal_s: float,
                 detect: float, acc_w: float, acc_s: float, out: Any, upload_s: float, old: FloatArray,

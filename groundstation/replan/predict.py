@@ -65,6 +65,10 @@ class ReplanParams:
         FPAPF's inner swarm (20 particles, 4 iterations, against the paper's 40 and 8)
         and step (3 m against 1.5 m): the paper's setting takes 1.8 s on env3's detour
         on this machine, this 0.7 s, for a path 0.1 % longer.
+    clearance_m
+        Clearance FPAPF's shortcutting keeps from every obstacle: 3 m (FPAPF's default
+        2 m let the flown track, which cuts corners by up to the 2 m acceptance radius,
+        come within the emulator's 1 m violation limit of env3's cylinders).
     replan_interval_s
         Shortest time between two replans (vehicle seconds): 1 s.
     retry_s
@@ -89,6 +93,7 @@ class ReplanParams:
     fpapf_pop: int = 20
     fpapf_iterations: int = 4
     fpapf_step_m: float = 3.0
+    clearance_m: float = 3.0
     replan_interval_s: float = 1.0
     retry_s: float = 0.5
     track_timeout_s: float = 5.0

@@ -239,7 +239,8 @@ def _plan(static: Scenario, knowledge: Knowledge, at_sim: float, start: FloatArr
         p = TerrainPlannerParams(max_iter=params.terrain_iterations)
     elif name == "fpapf":
         p = FPAPFParams(pop_size=params.fpapf_pop, pso_iter=params.fpapf_iterations,
-                        max_step_m=params.fpapf_step_m, reach_m=max(8.0, 2 * params.fpapf_step_m))
+                        max_step_m=params.fpapf_step_m, reach_m=max(8.0, 2 * params.fpapf_step_m),
+                        shortcut_clearance_m=params.clearance_m)
     try:
         r = plan(sc, name, params=p, rng=rng)
     except ValueError as e:
