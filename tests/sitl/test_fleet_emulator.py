@@ -64,6 +64,7 @@ def corridor_plan(tmp_path_factory):
     return sc, out
 
 
+@pytest.mark.slow  # two emulated flights over UDP: about a minute on two busy cores
 def test_swapped_corridor_verified_and_flown_to_completion(corridor_plan):
     sc, out = corridor_plan
     op = fl.open_fleet_plan(out)
@@ -103,16 +104,23 @@ def test_separation_losses_are_counted():
     for v in fe.vehicles:
         v.vehicle.arm()
         v.vehicle.takeoff(10.0)
-    for _ in range(1000):
-        fe._tick(0.0, 0.02, budget_s=math.inf)
+
+    def steps(n: int) -> None:  # the fleet's lockstep without the link's servicing
+        for _ in range(n):
+            for v in fe.vehicles:
+                v.step_sim(0.02)
+            fe._measure()
+
+    steps(400)
+    assert fe.vehicles[0].vehicle.height_m > 5
     assert fe.separation_losses == 0 and fe.least_separation_m == pytest.approx(20.0, abs=0.5)
     fe.vehicles[1].vehicle.pos[0] = fe.vehicles[0].vehicle.pos[0] + 1.0  # step in
-    for _ in range(20):
-        fe._tick(0.0, 0.02, budget_s=math.inf)
+    steps(20)
     assert fe.separation_losses == 1  # counted once per entry, not per step
     assert fe.least_separation_m < 5.0
 
 
+@pytest.mark.slow  # mavsdk_server and a flight
 def test_mavsdk_uploads_to_sysid_2_while_sysid_1_flies(corridor_plan):
     mavsdk = pytest.importorskip("mavsdk")
     from mavsdk import System

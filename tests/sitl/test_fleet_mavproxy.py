@@ -18,6 +18,7 @@ sys.path.insert(0, str(Path(__file__).parent))
 from test_emulator_mavproxy import WPL, Output, wait_for  # noqa: E402
 
 
+@pytest.mark.slow  # MAVProxy takes seconds to start and to list three vehicles
 @pytest.mark.skipif(not MAVPROXY.exists(), reason="MAVProxy not installed")
 def test_mavproxy_sees_every_vehicle_and_loads_into_the_chosen_one(tmp_path):
     src = tmp_path / "in.txt"
