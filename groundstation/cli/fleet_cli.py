@@ -82,7 +82,6 @@ def link_fleet(path: Path, *, connect: str | None, fly: bool, force: bool, no_ve
     (by sysid, read back) through the fleet gate; ``fly`` then starts each at its launch
     time (the plan's seconds divided by ``speedup``) and follows all until landed. Without
     ``--connect`` a built-in fleet emulator holds the vehicles on their launch points."""
-    import asyncio
     import contextlib
 
     import numpy as np
@@ -118,7 +117,6 @@ def link_fleet(path: Path, *, connect: str | None, fly: bool, force: bool, no_ve
                                       verify=not no_verify, timeout_s=max_flight)
 
     result = _run(path, go)
-    del asyncio
     if not fly:
         if json:
             emit_json({"file": str(path), "vehicles": list(sysids), "uploaded": True})

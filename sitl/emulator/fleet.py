@@ -27,8 +27,9 @@ import asyncio
 import math
 import threading
 import time
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, replace
+from typing import Any
 
 import numpy as np
 
@@ -332,7 +333,7 @@ class OfflineFlight:
     sim_s: float
 
 
-def fly_offline(fe: FleetEmulator, missions: dict[int, Sequence], launches: dict[int, float], *,
+def fly_offline(fe: FleetEmulator, missions: Mapping[int, Sequence[Any]], launches: Mapping[int, float], *,
                 max_s: float) -> OfflineFlight:
     """Fly ``missions`` (sysid -> mission items) on ``fe``'s vehicles without a link, each
     armed and started at its launch time (simulated seconds), as fast as the CPU allows:
