@@ -204,6 +204,20 @@ def band_reason(scenario: Scenario, path: np.ndarray) -> str:
     return f"waypoint {k} is outside the altitude band {band.min:g}-{band.max:g} m (z {z[k]:.1f} m)"
 
 
+def path_reasons(scenario: Scenario, path: np.ndarray) -> tuple[tuple[str, ...], np.ndarray | None]:
+    """The gate's reasons about a path that need no simulation (a leg that hits an
+    obstacle, the altitude band) and where the first hit is: an operator's edit is
+    re-checked with these at once; flyability follows in the upload check."""
+    from planners.geometry import first_collision
+
+    p = np.asarray(path, dtype=float)
+    if p.ndim != 2 or len(p) < 2:
+        return ("fewer than 2 waypoints; nothing to fly",), None
+    reasons = tuple(r for r in (collision_reason(scenario, p), band_reason(scenario, p)) if r)
+    hit = first_collision(scenario, p)
+    return reasons, (None if hit is None else np.asarray(hit[1], dtype=float))
+
+
 def flyability_reason(report: Any) -> str:
     """``""`` when at least one controller flies the path, else every controller's reason."""
     if report.executable:
