@@ -33,6 +33,7 @@ class UavplanApp(App[None]):
     BINDINGS = [
         Binding("question_mark", "help", "Help"),
         Binding("ctrl+q", "quit_app", "Quit", priority=True),
+        Binding("ctrl+c", "quit_app", "Quit (asks as Ctrl+Q)", show=False, priority=True),
     ]
 
     def __init__(self, refs: list[str] | tuple[str, ...] = (), *, connect: str | None = None,
@@ -82,22 +83,31 @@ class UavplanApp(App[None]):
         self.exit(return_code=129)
 
     def action_quit_app(self) -> None:
-        """Quit; while the vehicle is armed only after a confirmation."""
-        if not self.session.armed:
-            self.exit()
-            return
+        """Quit (Ctrl+Q, Ctrl+C, q on the start screen); while the vehicle is armed, or
+        while a scenario holds paths, only after a confirmation."""
         from groundstation.tui.screens.dialogs import ConfirmScreen
 
-        st = self.session.status
-        mode = st.mode if st is not None else "?"
+        if isinstance(self.screen, ConfirmScreen) and getattr(self.screen, "quitting", False):
+            return  # asked already
+        if self.session.armed:
+            st = self.session.status
+            mode = st.mode if st is not None else "?"
+            question = (f"The vehicle is armed ({mode}). Quit anyway? The link closes and "
+                        "the vehicle is left to its own failsafe (usually RTL on link loss).")
+        else:
+            plans = sum(len(getattr(s, "results", ())) for s in self.screen_stack)
+            if not plans:  # nothing to lose
+                self.exit()
+                return
+            question = f"Quit uavplan? The {plans} path(s) on screen are lost unless exported (e)."
 
         def answer(yes: bool | None) -> None:
             if yes:
                 self.exit()
 
-        self.push_screen(ConfirmScreen(f"The vehicle is armed ({mode}). Quit anyway? The link closes and "
-                                       "the vehicle is left to its own failsafe (usually RTL on link loss).",
-                                       danger=True), answer)
+        dialog = ConfirmScreen(question, danger=self.session.armed)
+        dialog.quitting = True  # type: ignore[attr-defined]
+        self.push_screen(dialog, answer)
 
     async def on_unmount(self) -> None:
         await self.session.close()

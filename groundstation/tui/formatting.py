@@ -185,7 +185,8 @@ def terrain_levels(heights: FloatArray, n: int = len(TERRAIN_COLOURS)) -> NDArra
 def render_map(scenario: Scenario, paths: Sequence[MapPath] | Sequence[ArrayLike] = (), width: int = 80,
                height: int = 24, *, view: MapView | None = None, vehicle: ArrayLike | None = None,
                trail: ArrayLike | None = None, violation: ArrayLike | None = None,
-               target: ArrayLike | None = None, t_s: float = 0.0, contours: bool = True) -> Text:
+               target: ArrayLike | None = None, t_s: float = 0.0, contours: bool = True,
+               decorations: bool = True, cursor: ArrayLike | None = None) -> Text:
     """Top-down map of ``scenario`` in ``width x height`` cells.
 
     Parameters
@@ -199,7 +200,11 @@ def render_map(scenario: Scenario, paths: Sequence[MapPath] | Sequence[ArrayLike
     violation
         Position (3,) of the first verification violation, marked ``X``.
     t_s
-        Time at which moving obstacles are drawn.
+        Time at which moving obstacles are drawn (s since the vehicle armed).
+    decorations
+        A scale bar (bottom left) and a north arrow (top right).
+    cursor
+        A point (2 or 3,) marked ``✛`` (the map's cursor).
 
     Legend: terrain shading (dark green low, light high) with ``·`` contours; ``█`` cylinder;
     ``○`` ring of a radar's range, ``R`` the radar; ``◍`` moving obstacle; ``S`` start,
@@ -266,11 +271,30 @@ def render_map(scenario: Scenario, paths: Sequence[MapPath] | Sequence[ArrayLike
         col, row, _ = world_to_cell(v, width, height, np.asarray(end))
         cv.put(col, row, ch, style)
     for p, ch, style in ((target, "+", "bold bright_white"), (violation, "X", "bold white on magenta"),
-                         (vehicle, "@", "bold black on bright_white")):
+                         (vehicle, "@", "bold black on bright_white"), (cursor, "✛", "bold bright_yellow")):
         if p is not None:
             col, row, _ = world_to_cell(v, width, height, np.asarray(p, dtype=float))
             cv.put(col, row, ch, style)
+    if decorations and width >= 16 and height >= 3:
+        bar, label = scale_bar_cells(v, width)
+        cv.text(0, width, "├" + "─" * max(bar - 2, 0) + "┤" + " " + label, "bold white", height - 1)
+        cv.text(width - 2, width, "N↑", "bold white", 0)
     return _fix_styles(cv)
+
+
+def scale_bar_cells(view: MapView, width: int, max_frac: float = 0.3) -> tuple[int, str]:
+    """A scale bar of a round length (1, 2, 5 x 10^k m) at most ``max_frac`` of the map
+    wide: its length in columns (>= 2) and its label."""
+    dx = view.span_x / max(width, 1)
+    target = max(dx * max(width * max_frac, 2.0), 1e-9)
+    nice = 10 ** math.floor(math.log10(target))
+    for k in (5, 2, 1):
+        if k * nice <= target:
+            nice *= k
+            break
+    cols = max(int(round(nice / dx)), 2)
+    label = f"{nice / 1000:g} km" if nice >= 1000 else f"{nice:g} m"
+    return cols, label
 
 
 def _fix_styles(cv: _Canvas) -> Text:
@@ -336,13 +360,16 @@ def distance_along(path: ArrayLike, point: ArrayLike) -> float:
 
 
 def render_profile(scenario: Scenario, path: ArrayLike | None, width: int = 80, height: int = 12, *,
-                   violation: ArrayLike | None = None, vehicle_s: float | None = None) -> Text:
+                   violation: ArrayLike | None = None, vehicle_s: float | None = None,
+                   vehicle_z: float | None = None, flown: ArrayLike | None = None) -> Text:
     """Side view: altitude (rows) against distance flown (columns) along ``path``.
 
     Ground (``█`` brown) and cylinders under the path (``▒`` red) are drawn below it; the
     path is ``•``; the altitude band, when the scenario has one, is dashed. Without a
     path the straight line from start to goal is shown. The top and bottom rows carry the
-    altitude labels; ``vehicle_s`` marks where along the path the vehicle is.
+    altitude labels; ``vehicle_s`` marks where along the path the vehicle is, at its real
+    altitude ``vehicle_z`` (local U, m) when given (else on the path); ``flown`` (k, 2)
+    rows of (distance along the path, real altitude) draw the flown track ``∘``.
     """
     width, height = max(int(width), 8), max(int(height), 3)
     p = np.asarray(path if path is not None else [scenario.start, scenario.goal], dtype=float)
@@ -356,6 +383,10 @@ def render_profile(scenario: Scenario, path: ArrayLike | None, width: int = 80, 
         hit = d <= cr
         top = np.where(hit.any(axis=1), np.max(np.where(hit, ch, -np.inf), axis=1), np.nan)
     vals = [pts[:, 2], ground, top]
+    fl = np.asarray(flown, dtype=float).reshape(-1, 2) if flown is not None else np.zeros((0, 2))
+    vals.append(fl[:, 1])
+    if vehicle_z is not None and math.isfinite(vehicle_z):
+        vals.append(np.array([vehicle_z]))
     band = scenario.altitude
     band_lo = band_hi = None
     if band is not None:
@@ -375,7 +406,7 @@ def render_profile(scenario: Scenario, path: ArrayLike | None, width: int = 80, 
     cv.paint(A <= np.nan_to_num(ground, nan=-np.inf)[None, :], "█", "#8d6e4a")
     cv.paint(~np.isfinite(ground)[None, :] & np.ones((height, 1), bool), "░", "grey30")
 
-    def rows_of(z: FloatArray) -> NDArray[np.int_]:
+    def rows_of(z: ArrayLike) -> NDArray[np.int_]:
         return np.clip(np.floor((hi - np.asarray(z)) / dz).astype(int), 0, height - 1)
 
     cols = np.arange(width)
@@ -385,9 +416,17 @@ def render_profile(scenario: Scenario, path: ArrayLike | None, width: int = 80, 
             sel = cols[fin][::2]
             cv.put(sel, rows_of(b[fin])[::2], "╌", "grey50")
     cv.put(cols, rows_of(pts[:, 2]), "•", "bright_cyan")
+
+    def col_of(d: Any) -> NDArray[np.int_]:
+        return np.clip(np.round(np.asarray(d, dtype=float) / s[-1] * (width - 1)), 0, width - 1).astype(int)
+
+    if len(fl) and s[-1] > 0:
+        ok = np.all(np.isfinite(fl), axis=1)
+        cv.put(col_of(fl[ok, 0]), rows_of(fl[ok, 1]), "∘", "white")
     if vehicle_s is not None and s[-1] > 0:
-        c = int(np.clip(round(vehicle_s / s[-1] * (width - 1)), 0, width - 1))
-        cv.put(c, rows_of(pts[c, 2]), "@", "bold bright_white")
+        c = int(col_of(vehicle_s))
+        z = vehicle_z if vehicle_z is not None and math.isfinite(vehicle_z) else pts[c, 2]
+        cv.put(c, rows_of(z), "@", "bold black on bright_white")
     if violation is not None:
         vz = np.asarray(violation, dtype=float)
         k = int(np.argmin(np.linalg.norm(pts[:, :2] - vz[:2], axis=1)))
@@ -396,7 +435,7 @@ def render_profile(scenario: Scenario, path: ArrayLike | None, width: int = 80, 
     cv.text(0, width, f"{lo:.0f} m", "grey85", height - 1)
     total = f"{s[-1]:,.0f} m"
     cv.text(width - len(total), width, total, "grey85", height - 1)
-    return cv.to_text()
+    return _fix_styles(cv)
 
 
 # ----------------------------------------------------------------------------- tables
@@ -509,9 +548,129 @@ def vehicle_lines(status: Any, *, url: str = "", connected: bool = False, total:
             ("Message", printable(status.last_text or "-"))]
 
 
+def _f(v: float, fmt: str, unit: str = "") -> str:
+    return f"{v:{fmt}}{unit}" if v is not None and math.isfinite(v) else "-"
+
+
+def telemetry_lines(t: Any, *, url: str = "", connected: bool = False,
+                    total: int = 0) -> list[tuple[str, str]]:
+    """(label, value) rows of the telemetry panel from a
+    :class:`groundstation.console_state.ConsoleTelemetry` (or None)."""
+    from groundstation.console_state import fmt_duration
+
+    if not connected or t is None:
+        return [("Link", "not connected" + (f" ({url})" if url else "")), ("Mode", "-"), ("Armed", "-"),
+                ("Altitude", "-"), ("Speed", "-"), ("Battery", "-"), ("GPS", "-"), ("Mission", "-")]
+    # whole seconds: the panel is redrawn when a line changes, not on every message
+    age = "< 1 s" if t.data_age_s < 1 else _f(t.data_age_s, ".0f", " s")
+    link = (f"OK  data {age} old" if t.link_ok else f"LOST  no data for {age}") + (f"  {url}" if url else "")
+    alt = (f"AGL {_f(t.agl_m, '.1f', ' m')}  AMSL {_f(t.amsl_m, '.1f', ' m')}  "
+           f"rel {_f(t.rel_alt_m, '.1f', ' m')}")
+    hdg = f"{t.heading_deg:03.0f}°" if math.isfinite(t.heading_deg) else "-"
+    speed = f"{_f(t.ground_speed_mps, '.1f', ' m/s')}  climb {_f(t.climb_mps, '+.1f', ' m/s')}  hdg {hdg}"
+    batt = (f"{_f(t.battery_pct, '.0f', '%')}  {_f(t.battery_v, '.2f', ' V')}  "
+            f"{fmt_duration(t.battery_left_s)} left")
+    gps = (f"{t.gps_fix or '-'}  {t.satellites if t.satellites >= 0 else '-'} sats  "
+           f"HDOP {_f(t.hdop, '.1f')}")
+    n_items = t.total or total
+    # as groundstation.link.format_status: the current item counted from 1
+    mission = (f"item {t.current + 1}/{n_items} (seq {t.current})" if n_items and t.current >= 0
+               else "no mission" if not n_items else f"{n_items} items")
+    if t.reached:
+        mission += f"  reached {max(t.reached)}"
+    dist = f"next wp {_f(t.dist_next_m, ',.0f', ' m')}  home {_f(t.dist_home_m, ',.0f', ' m')}"
+    times = f"in air {fmt_duration(t.time_in_air_s)}  since arming {fmt_duration(t.flight_time_s)}"
+    pos = "no position"
+    if math.isfinite(t.lat_deg):
+        pos = f"{t.lat_deg:.6f}, {t.lon_deg:.6f}"
+        if t.local is not None:
+            e, n, u = t.local
+            pos += f"  (E {e:.0f}, N {n:.0f}, U {u:.0f})"
+    # mode and message come from the vehicle: control characters escaped
+    return [("Link", link), ("Mode", printable(t.mode or "?")), ("Armed", "ARMED" if t.armed else "disarmed"),
+            ("Landed", printable(t.landed)), ("Altitude", alt), ("Speed", speed), ("Battery", batt),
+            ("GPS", gps), ("Mission", mission), ("Distance", dist), ("Time", times), ("Position", pos),
+            ("Message", printable(t.last_text or "-"))]
+
+
+def alarm_text(alarms: Sequence[Any]) -> Text:
+    """The alarm bar: every active alarm, most urgent first (empty when none)."""
+    out = Text(no_wrap=False)
+    for i, a in enumerate(alarms):
+        if i:
+            out.append("  ")
+        out.append(f" {printable(a.text)} ", style="bold white on red" if a.critical else "bold black on yellow")
+    if alarms:
+        out.append("  (a: acknowledge)", style="bold")
+    return out
+
+
+#: Short names of the mission commands a table shows.
+COMMAND_NAMES = {16: "WAYPOINT", 17: "LOITER", 20: "RTL", 21: "LAND", 22: "TAKEOFF", 178: "SPEED",
+                 5001: "FENCE CIRCLE+", 5002: "FENCE CIRCLE-", 5003: "FENCE VERTEX+", 5004: "FENCE VERTEX-",
+                 5100: "RALLY"}
+_FRAME_SHORT = {0: "AMSL", 3: "rel", 5: "AMSL", 6: "rel", 10: "terrain", 11: "terrain", 2: "-", 1: "local"}
+MISSION_COLUMNS = ("", "Seq", "Command", "Lat", "Lon", "Alt", "Speed")
+
+
+def mission_rows(items: Sequence[Any], *, cruise_mps: float = math.nan) -> list[list[str]]:
+    """One row per mission item: mark (empty), seq, command, lat, lon, alt+frame, speed in effect."""
+    rows = []
+    speed = cruise_mps
+    for it in items:
+        cmd = int(it.command)
+        if cmd == 178 and it.param2 > 0:
+            speed = float(it.param2)
+        pos = cmd in (16, 17, 21, 22) and not (it.x == 0 and it.y == 0)
+        lat = f"{it.x:.6f}" if pos else "-"
+        lon = f"{it.y:.6f}" if pos else "-"
+        alt = f"{it.z:.1f} {_FRAME_SHORT.get(int(it.frame), str(it.frame))}" if cmd in (16, 17, 21, 22) else "-"
+        rows.append(["", str(it.seq), COMMAND_NAMES.get(cmd, str(cmd)), lat, lon, alt,
+                     _f(speed, ".1f", " m/s")])
+    return rows
+
+
+def mission_mark(seq: int, current: int, reached: Iterable[int]) -> Text:
+    """The first column of the mission table: ``▶`` current, ``✓`` reached."""
+    if seq == current:
+        return Text("▶", style="bold black on bright_yellow")
+    if seq in set(reached):
+        return Text("✓", style="bold green")
+    return Text("")
+
+
+WAYPOINT_COLUMNS = ("#", "E m", "N m", "U m", "AGL m", "Clear m")
+
+
+def waypoint_rows(scenario: Scenario, path: ArrayLike) -> list[list[str]]:
+    """One row per waypoint of a path: index, local E/N/U, height above ground, clearance."""
+    from planners.geometry import obstacle_clearance
+
+    p = np.asarray(path, dtype=float).reshape(-1, 3)
+    ground = np.asarray(scenario.terrain_height(p[:, 0], p[:, 1]), dtype=float)
+    clear = np.asarray(obstacle_clearance(scenario, p), dtype=float)
+    return [[str(i), f"{x:.1f}", f"{y:.1f}", f"{z:.1f}", f"{z - g:.1f}", fmt_num(c, 3)]
+            for i, ((x, y, z), g, c) in enumerate(zip(p, ground, clear, strict=True))]
+
+
+def symbol_legend(scenario: Scenario) -> str:
+    """The map's symbols that this scenario uses."""
+    parts = ["@ vehicle", "+ target", "∘ flown", "S start", "G goal", "• waypoint"]
+    if scenario.obstacles:
+        parts.append("█ obstacle")
+    if scenario.moving_obstacles:
+        parts.append("◍ moving")
+    if scenario.radars:
+        parts.append("R/○ radar")
+    if scenario.terrain is not None:
+        parts.append("· contour")
+    return "  ".join(parts)
+
+
 def help_rows(bindings: Iterable[tuple[str, str]]) -> list[tuple[str, str]]:
     """(key, description) rows with readable key names, in the given order, without repeats."""
     names = {"question_mark": "?", "escape": "Esc", "enter": "Enter", "plus": "+", "minus": "-",
+             "ctrl+c": "Ctrl+C", "ctrl+q": "Ctrl+Q", "delete": "Del", "insert": "Ins",
              "equals_sign": "=", "left_square_bracket": "[", "right_square_bracket": "]"}
     seen: set[str] = set()
     out = []
@@ -544,6 +703,8 @@ def progress_text(done: int, total: int, best: float, label: str = "iteration") 
 
 
 __all__ = [
+    "COMMAND_NAMES", "MISSION_COLUMNS", "WAYPOINT_COLUMNS", "alarm_text", "mission_mark", "mission_rows",
+    "scale_bar_cells", "symbol_legend", "telemetry_lines", "waypoint_rows",
     "CELL_ASPECT", "COST_COLUMNS", "MapPath", "MapView", "PATH_COLOURS", "VERIFY_COLUMNS", "arc_samples",
     "cell_centres", "cost_row", "cost_rows", "distance_along", "first_violation", "fit_view", "fmt_num", "help_rows",
     "map_legend", "pan", "progress_text", "render_map", "render_profile", "scale_bar", "scenario_summary",

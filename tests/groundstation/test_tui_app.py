@@ -119,10 +119,17 @@ async def test_map1_plan_verify_export_upload_fly(tmp_path):
         await wait_until(pilot, panel_shows_progress,
                          what=lambda: f"vehicle panel armed, link OK, item >= 4 ({dict(scr.query_one('#vehicle-panel').lines)})")
         assert scr.query_one(MapWidget).target is not None
-        await pilot.press("r")
+        # flight commands are capitals and the costly ones ask first
+        await pilot.press("R")
+        await wait_until(pilot, lambda: isinstance(app.screen, ConfirmScreen) and app.screen.query("#confirm-question"),
+                         what="RTL question")
+        await pilot.press("y")
         await wait_until(pilot, lambda: app.session.status.mode == "RTL", what="RTL")
         t_rtl = time.monotonic()
-        await pilot.press("l")
+        await pilot.press("L")
+        await wait_until(pilot, lambda: isinstance(app.screen, ConfirmScreen) and app.screen.query("#confirm-question"),
+                         what="land question")
+        await pilot.press("y")
 
         def state() -> str:
             st = app.session.status
@@ -248,7 +255,7 @@ async def test_start_screen_lists_scenarios_and_files_help_and_mission_file(tmp_
         assert isinstance(app.screen, ScenarioScreen) and app.screen.scenario.name == "env2"
         await pilot.press("question_mark")
         keys = dict(app.screen.rows)
-        for k in ("p", "x", "v", "e", "c", "u", "s", "r", "l", "+,=", "?"):
+        for k in ("p", "x", "v", "e", "c", "u", "s", "H", "G", "J", "R", "L", "a", "+,=", "?"):
             assert k in keys, k
         await pilot.press("escape")
         app.open_ref(str(f))
@@ -310,7 +317,8 @@ async def test_connect_url_uses_that_vehicle_and_shows_link_loss():
             await wait_until(pilot, lambda: app.session.connected, what="connect")
             assert app.session.emulator is None and app.session.url == url
             await wait_until(pilot, lambda: emu.status().gcs_seen, what="our heartbeat at the vehicle")
-            await wait_until(pilot, lambda: dict(scr.query_one("#vehicle-panel").lines).get("Link") == f"OK  {url}",
+            await wait_until(pilot, lambda: dict(scr.query_one("#vehicle-panel").lines).get("Link", "").startswith("OK")
+                             and dict(scr.query_one("#vehicle-panel").lines)["Link"].endswith(url),
                              what=lambda: f"link OK shown ({dict(scr.query_one('#vehicle-panel').lines)})")
             emu.stop()
             await wait_until(pilot, lambda: dict(scr.query_one("#vehicle-panel").lines)["Link"].startswith("LOST"),

@@ -228,3 +228,62 @@ def test_distance_along_and_vehicle_mark_on_profile():
     rows = fm.render_profile(sc, path, 31, 8, vehicle_s=75.0).plain.split("\n")
     cols = [r.index("@") for r in rows if "@" in r]
     assert cols == [15]  # 75 of 150 m: the middle column
+
+
+# ----------------------------------------------------------------------------- the console
+def test_side_view_draws_the_vehicle_at_its_real_altitude():
+    sc = load_scenario("env3")
+    path = np.array([[10.0, 10.0, 50.0], [190.0, 190.0, 50.0]])
+
+    def at_row(text, ch="@"):
+        rows = [i for i, line in enumerate(text.plain.split("\n")) if ch in line]
+        return rows[0]
+
+    planned = fm.render_profile(sc, path, 60, 12, vehicle_s=100.0)
+    real = fm.render_profile(sc, path, 60, 12, vehicle_s=100.0, vehicle_z=5.0,
+                             flown=np.array([[0.0, 0.0], [50.0, 3.0], [100.0, 5.0]]))
+    assert at_row(real) > at_row(planned) + 3  # below the 50 m line, where it really is
+    assert "∘" in real.plain
+
+
+def test_env4_moving_obstacles_are_drawn_where_they_are_at_the_time():
+    sc = load_scenario("env4")
+    a = fm.render_map(sc, [], 60, 30, t_s=0.0).plain
+    b = fm.render_map(sc, [], 60, 30, t_s=10.0).plain
+    assert "◍" in a and "◍" in b and a != b
+
+
+def test_scale_bar_north_arrow_and_cursor():
+    sc = load_scenario("env3")
+    v = fm.fit_view(sc, 60, 20)
+    cols, label = fm.scale_bar_cells(v, 60)
+    assert label in ("50 m", "20 m", "100 m") and 2 <= cols <= 18
+    assert abs(cols * v.span_x / 60 - float(label.split()[0])) <= v.span_x / 60  # the bar is that long
+    text = fm.render_map(sc, [], 60, 20, cursor=(100.0, 100.0)).plain.split("\n")
+    assert text[0].endswith("N↑") and text[-1].startswith("├") and label in text[-1]
+    assert any("✛" in line for line in text)
+
+
+def test_telemetry_lines_and_mission_marks():
+    from dataclasses import replace
+
+    from groundstation.console_state import Alarm, ConsoleTelemetry
+
+    t = ConsoleTelemetry(connected=True, link_ok=True, data_age_s=0.2, mode="MISSION", armed=True, landed="in_air",
+                         agl_m=42.04, amsl_m=530.0, rel_alt_m=40.0, ground_speed_mps=5.0, climb_mps=-0.5,
+                         heading_deg=7.0, battery_pct=80.0, battery_v=16.0, battery_left_s=600.0, gps_fix="3D",
+                         satellites=12, hdop=0.9, current=2, total=6, reached=frozenset({0, 1}),
+                         dist_next_m=120.0, dist_home_m=1500.0, time_in_air_s=65.0, flight_time_s=70.0)
+    d = dict(fm.telemetry_lines(t, url="udp", connected=True))
+    assert d["Altitude"].startswith("AGL 42.0 m") and "AMSL 530.0 m" in d["Altitude"]
+    assert d["Speed"] == "5.0 m/s  climb -0.5 m/s  hdg 007°"
+    assert d["Battery"] == "80%  16.00 V  10:00 left" and d["GPS"] == "3D  12 sats  HDOP 0.9"
+    assert d["Mission"] == "item 3/6 (seq 2)  reached 1" and d["Distance"] == "next wp 120 m  home 1,500 m"
+    assert d["Time"] == "in air 1:05  since arming 1:10" and d["Link"].startswith("OK")
+    lost = dict(fm.telemetry_lines(replace(t, link_ok=False, data_age_s=2.6), url="udp", connected=True))
+    assert lost["Link"].startswith("LOST  no data for 3 s")
+    assert str(fm.mission_mark(2, 2, {0, 1})) == "▶" and str(fm.mission_mark(1, 2, {0, 1})) == "✓"
+    assert str(fm.mission_mark(4, 2, {0, 1})) == ""
+    bar = fm.alarm_text([Alarm(key="link", text="LINK LOST: no message for 2.1 s")]).plain
+    assert "LINK LOST" in bar and "a: acknowledge" in bar
+    assert fm.alarm_text([]).plain == ""

@@ -1,10 +1,18 @@
-"""Scenario view: map and side view, planning, results, verification, export, vehicle.
+"""Scenario view: map and side view, planning, results, verification, export, vehicle,
+the mission aboard, waypoint editing and the alarms.
 
 Handlers only call :mod:`groundstation.pipeline` (the same functions as the CLI) and its
 :class:`~groundstation.pipeline.vehicle.VehicleSession`; planning, verification and the
 pre-upload check run in thread workers that report back with messages, MAVLink runs on
 the app's loop. Every upload and every start goes through the pipeline's gate; a
 refusal is shown with its reason and overridden only by an explicit confirmation.
+
+During a flight everything shown (telemetry, alarms, the mission table's marks, the
+vehicle on the map and on the side view at its real altitude) comes from the session's
+:class:`groundstation.console_state.ConsoleState`. Flight commands are capital letters
+(H hold, G resume, J jump, R RTL, L land), apart from the planning keys; jump, RTL and
+land ask first. A replanning switch (in-flight replanning) belongs in
+:meth:`ScenarioScreen.flight_controls`.
 """
 
 from __future__ import annotations
@@ -40,12 +48,24 @@ from groundstation.pipeline.checks import (
     CONTROLLER_CHOICES,
     check_mission,
     controllers_for,
+    path_reasons,
     run_verify,
 )
 from groundstation.tui import formatting as fm
-from groundstation.tui.widgets import CostTable, MapWidget, ProfileWidget, VehiclePanel, VerifyTable
+from groundstation.tui.widgets import (
+    CostTable,
+    MapWidget,
+    MissionTable,
+    ProfileWidget,
+    VehiclePanel,
+    VerifyTable,
+    WaypointTable,
+)
 
 TRAIL_MAX = 5000
+#: The map and the side view follow the vehicle at 2 Hz (the panel and the alarms at 5 Hz):
+#: drawing them is the app's heaviest work, and the link shares its loop.
+MAP_PERIOD_S = 0.5
 F = TypeVar("F", bound=Callable[..., Any])
 
 
@@ -81,16 +101,21 @@ class ScenarioScreen(Screen):
 
     BINDINGS = [
         Binding("p", "plan", "Plan"),
-        Binding("x", "cancel_plan", "Cancel plan"),
+        Binding("x", "cancel_plan", "Cancel plan", show=False),
         Binding("v", "verify", "Verify"),
-        Binding("e", "export", "Export"),
-        Binding("o", "app.open_file", "Open file"),
-        Binding("n", "next_path", "Next path"),
+        Binding("e", "export", "Export", show=False),
+        Binding("o", "app.open_file", "Open file", show=False),
+        Binding("n", "next_path", "Next path", show=False),
         Binding("c", "connect", "Connect"),
         Binding("u", "upload", "Upload"),
         Binding("s", "start", "Start"),
-        Binding("r", "rtl", "RTL", show=False),
-        Binding("l", "land", "Land", show=False),
+        # flight commands: capitals, away from the planning letters
+        Binding("H", "hold", "Hold (pause the mission)", show=False),
+        Binding("G", "resume", "Resume the mission", show=False),
+        Binding("J", "jump", "Jump to the item selected in the Mission tab", show=False),
+        Binding("R", "rtl", "RTL (asks)", show=False),
+        Binding("L", "land", "Land (asks)", show=False),
+        Binding("a", "acknowledge", "Acknowledge alarms", show=False),
         Binding("m", "focus_map", "Focus map", show=False),
         Binding("right_square_bracket", "cycle('#planner', 1)", "Next planner", show=False),
         Binding("left_square_bracket", "cycle('#planner', -1)", "Previous planner", show=False),
@@ -98,9 +123,15 @@ class ScenarioScreen(Screen):
         Binding("1", "tab('results')", "Results tab", show=False),
         Binding("2", "tab('verify')", "Verify tab", show=False),
         Binding("3", "tab('vehicle')", "Vehicle tab", show=False),
+        Binding("4", "tab('mission')", "Mission tab", show=False),
+        Binding("5", "tab('edit')", "Edit tab (waypoints of the active path)", show=False),
         Binding("question_mark", "app.help", "Help"),
         Binding("escape", "back", "Back"),
     ]
+
+    #: CSS classes by terminal size: 80x24 folds the side panel's extras (app.tcss)
+    HORIZONTAL_BREAKPOINTS = [(0, "-narrow"), (120, "-wide")]
+    VERTICAL_BREAKPOINTS = [(0, "-short"), (36, "-tall")]
 
     def __init__(self, opened: opening.Opened) -> None:
         super().__init__(id="scenario")
@@ -123,16 +154,26 @@ class ScenarioScreen(Screen):
         self.unchecked: set[str] = set()  # labels of missions of no known scenario
         self.refusals: list[Any] = []  # every Verdict the gate refused with, in order
         self.uploads: list[Any] = []  # every pipeline Uploaded (verdict, reports), in order
+        self.flown: list[tuple[float, float]] = []  # (distance along the active path, real altitude)
+        self.edit_reasons: tuple[str, ...] = ()  # what the pipeline said of the last edit
+        self._alarms_shown: set[str] = set()
+        self._alarm_keys: tuple[str, ...] = ()
+        #: alarm key -> the data age (s) each time it appeared on screen
+        self.alarm_ages: dict[str, list[float]] = {}
+        self._transfer = False
+        self._drawn_t = -1e9  # monotonic time the map and side view last took the vehicle
 
     # -- layout ---------------------------------------------------------------------------
     def compose(self) -> ComposeResult:
         sc = self.scenario
         names = planning.planners_for(sc)
         yield Header(show_clock=False)
+        yield Static("", id="alarms")
         with Horizontal(id="main"):
             with Vertical(id="left"):
                 yield MapWidget(sc, id="map")
                 yield Static("", id="legend")
+                yield Static(fm.symbol_legend(sc), id="map-info")
                 yield ProfileWidget(sc, id="profile")
             with Vertical(id="side"):
                 yield Static(fm.scenario_summary(sc), id="scenario-info")
@@ -157,6 +198,13 @@ class ScenarioScreen(Screen):
                         yield Static("not verified yet (v)", id="verdict")
                     with TabPane("Vehicle", id="vehicle"):
                         yield VehiclePanel(id="vehicle-panel")
+                    with TabPane("Mission", id="mission"):
+                        yield Static("no mission uploaded from here", id="mission-info")
+                        yield MissionTable(id="mission-table")
+                    with TabPane("Edit", id="edit"):
+                        yield Static("Enter move  i insert after  Del delete; each edit is checked at once",
+                                     id="edit-status")
+                        yield WaypointTable(id="waypoints")
         yield Footer()
 
     def on_mount(self) -> None:
@@ -225,6 +273,7 @@ class ScenarioScreen(Screen):
         act = self.active_result()
         self.query_one(ProfileWidget).show(path=None if act is None else np.asarray(act.path), violation=viol)
         self.query_one(CostTable).show(self.results, self.active)
+        self.query_one(WaypointTable).show_path(self.scenario, None if act is None else np.asarray(act.path))
 
     @guarded
     def on_data_table_row_selected(self, event: DataTable.RowSelected) -> None:
@@ -256,15 +305,17 @@ class ScenarioScreen(Screen):
             return
         if len(self.app.screen_stack) <= 2:
             return
-        if self.session.armed:
+        if self.session.armed or self.results:
             from groundstation.tui.screens.dialogs import ConfirmScreen
 
             def answer(yes: bool | None) -> None:
                 if yes:
                     self.app.pop_screen()
 
-            self.app.push_screen(ConfirmScreen("The vehicle is armed. Leave this screen anyway? "
-                                               "(the link stays up)", danger=True), answer)
+            what = ("The vehicle is armed. Leave this screen anyway? (the link stays up)" if self.session.armed
+                    else f"Leave {self.scenario.name}? Its {len(self.results)} path(s) are discarded "
+                         "(export them first with e).")
+            self.app.push_screen(ConfirmScreen(what, danger=self.session.armed), answer)
             return
         self.app.pop_screen()
 
@@ -592,12 +643,21 @@ class ScenarioScreen(Screen):
         def progress(phase: str, done: int, total: int) -> None:
             panel.upload_progress(done, total)
 
-        up = await self.session.upload(chk, force=force, progress=progress)
+        self._transfer = True  # no map redraws meanwhile: the transfer shares this loop
+        try:
+            up = await self.session.upload(chk, force=force, progress=progress)
+        finally:
+            self._transfer = False
         self.uploads.append(up)
         mission = chk.mission
         self.app.record("log_mission", mission, scenario=self.scenario)  # type: ignore[attr-defined]
         self.item_xy = self._items_local(mission)
         self.trail.clear()
+        self.flown.clear()
+        self.query_one(MissionTable).show_mission(mission.items, cruise_mps=mission.cruise_speed_mps)
+        self.query_one("#mission-info", Static).update(
+            f"{label}: {len(mission.items)} items aboard; estimated flight "
+            f"{fm.fmt_num(chk.estimate_s / 60, 3)} min.  J jumps to the selected item (asks)")
         rep = up.reports[-1] if up.reports else None
         extra = "".join(f", {r.count} {'fence' if r.mission_type == 1 else 'rally'} items"
                         for r in up.reports[:-1])
@@ -628,7 +688,11 @@ class ScenarioScreen(Screen):
             return
 
         async def go() -> str:
-            verdict = await self.session.start_verdict()
+            self._transfer = True
+            try:
+                verdict = await self.session.start_verdict()
+            finally:
+                self._transfer = False
             if not verdict.ok:
                 self._ask_override(verdict, "Arm and start anyway?",
                                    lambda: self._vehicle_job("start", self._start(force=True)))
@@ -648,16 +712,147 @@ class ScenarioScreen(Screen):
         self._vehicle_job("start", go())
 
     async def _start(self, *, force: bool) -> str:
-        verdict = await self.session.start(force=force)
+        self._transfer = True  # the mission is read back: no map redraws meanwhile
+        try:
+            verdict = await self.session.start(force=force)
+        finally:
+            self._transfer = False
         return "mission started" + (f" (forced despite: {verdict.reason})" if verdict.forced else "")
+
+    # -- flight commands: through the pipeline (VehicleSession.command) ---------------------
+    def flight_controls(self) -> list[tuple[str, str]]:
+        """(key, what) of the in-flight commands; a replanning switch joins here."""
+        return [("H", "hold"), ("G", "resume"), ("J", "jump"), ("R", "RTL"), ("L", "land")]
+
+    def _flight_command(self, what: str, seq: int | None = None, *, ask: str = "") -> None:
+        if not self.session.connected:
+            self.error(f"{what}: not connected (press c to connect)")
+            return
+        if not ask:
+            self._vehicle_job(what, self.session.command(what, seq))
+            return
+        from groundstation.tui.screens.dialogs import ConfirmScreen
+
+        def answer(yes: bool | None) -> None:
+            if yes:
+                self._vehicle_job(what, self.session.command(what, seq))
+            else:
+                self.app.notify(f"not done: {what}")
+
+        self.app.push_screen(ConfirmScreen(ask), answer)
+
+    @guarded
+    def action_hold(self) -> None:
+        self._flight_command("hold")
+
+    @guarded
+    def action_resume(self) -> None:
+        self._flight_command("resume")
 
     @guarded
     def action_rtl(self) -> None:
-        self._vehicle_job("RTL", self.session.command("rtl"))
+        self._flight_command("rtl", ask="Return to launch now? The mission stops; the vehicle climbs to its "
+                                        "RTL altitude, flies home and lands.")
 
     @guarded
     def action_land(self) -> None:
-        self._vehicle_job("land", self.session.command("land"))
+        self._flight_command("land", ask="Land here now? The vehicle descends where it is.")
+
+    @guarded
+    def action_jump(self) -> None:
+        table = self.query_one(MissionTable)
+        seq = table.selected_seq
+        if seq is None:
+            self.error("jump: no mission aboard (upload one; pick the item in the Mission tab, 4)")
+            return
+        it = table.items[seq]
+        name = fm.COMMAND_NAMES.get(int(it.command), str(it.command))
+        ask = f"Make mission item {seq} ({name}) current? The vehicle flies there next, straight."
+        t = self.telemetry()
+        tgt = self.item_xy[seq] if self.item_xy is not None and seq < len(self.item_xy) else None
+        if t is not None and t.local is not None and tgt is not None and np.all(np.isfinite(tgt)):
+            reasons, _ = path_reasons(self.scenario, np.array([t.local, tgt]))  # the pipeline's leg check
+            if reasons:
+                ask += f"\n\nWARNING: the straight leg from here {reasons[0].removeprefix('leg 0 ')}."
+        self._flight_command("jump", seq, ask=ask)
+
+    def action_acknowledge(self) -> None:
+        c = self.session.console
+        keys = c.dismiss() if c is not None else []
+        self.app.notify(f"acknowledged: {', '.join(keys)}" if keys else "no alarm to acknowledge", timeout=3)
+        self.refresh_vehicle_panel()
+
+    # -- editing the active path ------------------------------------------------------------
+    @guarded
+    def on_waypoint_table_edit(self, event: WaypointTable.Edit) -> None:
+        act = self.active_result()
+        if act is None:
+            return
+        path = np.asarray(act.path, dtype=float)
+        i = event.index
+        if event.op == "delete":
+            if len(path) <= 2:
+                self.error("delete: a path keeps at least 2 waypoints")
+                return
+            self.apply_edit(np.delete(path, i, axis=0), f"waypoint {i} deleted")
+        elif event.op == "insert":
+            new = (path[i] + path[i + 1]) / 2 if i + 1 < len(path) else path[i] + (path[i] - path[i - 1]) / 2
+            self.apply_edit(np.insert(path, i + 1, new, axis=0), f"waypoint {i + 1} inserted")
+        else:
+            from groundstation.tui.screens.dialogs import PromptScreen
+
+            def done(text: str | None) -> None:
+                if text:
+                    self._move(i, text)
+
+            e, n, u = path[i]
+            self.app.push_screen(PromptScreen(f"Move waypoint {i} to E N U (m, local):",
+                                              value=f"{e:.1f} {n:.1f} {u:.1f}"), done)
+
+    @guarded
+    def _move(self, i: int, text: str) -> None:
+        try:
+            xyz = [float(v) for v in text.replace(",", " ").split()]
+        except ValueError:
+            xyz = []
+        if len(xyz) != 3 or not np.all(np.isfinite(xyz)):
+            self.error(f"move: {text!r} is not three numbers E N U")
+            return
+        act = self.active_result()
+        path = np.array(act.path, dtype=float)
+        path[i] = xyz
+        self.apply_edit(path, f"waypoint {i} moved")
+
+    def apply_edit(self, path: np.ndarray, what: str) -> str:
+        """The edited path becomes the active one (label ``<label> edited``) and is checked
+        at once by the pipeline (legs, band); the result is shown in the Edit tab and the
+        first hit marked on the map. Returns the new label."""
+        base = (self.active or "path").removesuffix(" edited")
+        label = f"{base} edited"
+        res = opening.path_status(self.scenario, path, label)
+        self.add_result(res, label=label)
+        reasons, where = path_reasons(self.scenario, path)
+        self.edit_reasons = reasons
+        if reasons:
+            text = f"[red]{what}: {'; '.join(reasons)}[/]"
+            self.query_one(MapWidget).show(violation=where)
+            self.query_one(ProfileWidget).show(violation=where)
+            self.app.notify(f"{label}: {reasons[0]}", severity="warning", timeout=8)
+        else:
+            clear = res.metrics.get("min_clearance")
+            text = (f"[green]{what}: every leg clear (min clearance {fm.fmt_num(clear, 3)} m), in the band[/]"
+                    "; u checks flyability and uploads")
+        self.query_one("#edit-status", Static).update(text)
+        return label
+
+    def on_map_widget_cursor_moved(self, event: MapWidget.CursorMoved) -> None:
+        from missions.convert import enu_to_geodetic
+
+        x, y = event.xy
+        g = float(np.asarray(self.scenario.terrain_height(x, y)))
+        lat, lon, _ = (float(c) for c in enu_to_geodetic(self.scenario.home, np.array([x, y, g])))
+        self.query_one("#map-info", Static).update(
+            f"cursor {lat:.6f}, {lon:.6f}  E {x:,.0f} N {y:,.0f} m  ground {g:,.0f} m")
 
     def vehicle_changed(self) -> None:
         """Telemetry arrived (called on the app's loop); drawn by the next 5 Hz refresh."""
@@ -665,26 +860,67 @@ class ScenarioScreen(Screen):
 
     @guarded
     def _refresh_vehicle(self) -> None:
+        if self._transfer:
+            return
+        t = self.telemetry()
+        if t is not None and not t.link_ok:
+            self._vehicle_dirty = True  # silence is news too: the link alarm needs no message
         if self._vehicle_dirty:
             self._vehicle_dirty = False
             self.refresh_vehicle_panel()
 
+    def telemetry(self) -> Any:
+        """The console's snapshot now (None when not connected)."""
+        c = self.session.console
+        return c.snapshot() if c is not None and self.session.connected else None
+
     def refresh_vehicle_panel(self) -> None:
         s = self.session
-        local = s.local_position(self.scenario) if s.connected else None
-        self.query_one(VehiclePanel).show(s.status, url=s.url or (s.requested_url or "built-in emulator"),
-                                          connected=s.connected, total=s.mission_total, local=local)
-        if local is None:
+        t = self.telemetry()
+        self.query_one(VehiclePanel).show(t, url=s.url or (s.requested_url or "built-in emulator"),
+                                          connected=t is not None, total=s.mission_total)
+        self._show_alarms(t.alarms if t is not None else ())
+        if t is None:
             return
+        self.query_one(MissionTable).show_progress(t.current, t.reached)
+        now = time.monotonic()
+        if t.local is None or now - self._drawn_t < MAP_PERIOD_S:
+            return
+        self._drawn_t = now
+        local = np.asarray(t.local, dtype=float)
         if not self.trail or np.linalg.norm(self.trail[-1] - local) > 0.5:
             self.trail.append(local)
             del self.trail[:-TRAIL_MAX]
         target = None
-        st = s.status
-        if self.item_xy is not None and st is not None and 0 <= st.mission.current < len(self.item_xy):
-            t = self.item_xy[st.mission.current]
-            target = t if np.all(np.isfinite(t[:2])) else None
-        self.query_one(MapWidget).show(vehicle=local, trail=np.array(self.trail), target=target)
+        if self.item_xy is not None and 0 <= t.current < len(self.item_xy):
+            tgt = self.item_xy[t.current]
+            target = tgt if np.all(np.isfinite(tgt[:2])) else None
+        self.query_one(MapWidget).show(vehicle=local, trail=np.array(self.trail), target=target,
+                                       t_s=t.flight_time_s)
         act = self.active_result()
         if act is not None:
-            self.query_one(ProfileWidget).show(vehicle_s=fm.distance_along(np.asarray(act.path), local))
+            d = fm.distance_along(np.asarray(act.path), local)
+            if t.armed and (not self.flown or abs(self.flown[-1][0] - d) > 0.5
+                            or abs(self.flown[-1][1] - local[2]) > 0.5):
+                self.flown.append((d, float(local[2])))
+                del self.flown[:-TRAIL_MAX]
+            self.query_one(ProfileWidget).show(vehicle_s=d, vehicle_z=float(local[2]),
+                                               flown=np.array(self.flown) if self.flown else None)
+
+    def _show_alarms(self, alarms: Any) -> None:
+        """The alarm bar; a new alarm also rings the bell and leaves a notice."""
+        bar = self.query_one("#alarms", Static)
+        texts = tuple(a.text for a in alarms)
+        if texts != self._alarm_keys:  # a redraw of the bar relayouts the screen: only on change
+            self._alarm_keys = texts
+            bar.display = bool(alarms)
+            bar.update(fm.alarm_text(alarms))
+        keys = {a.key for a in alarms}
+        for a in alarms:
+            if a.key not in self._alarms_shown:
+                self.alarm_ages.setdefault(a.key, [])
+                self.alarm_ages[a.key].append(self.telemetry().data_age_s if self.telemetry() else float("nan"))
+                self.app.bell()
+                # a warning notice: the red bar is the loud part; errors are refusals and failures
+                self.app.notify(a.text, title="ALARM", severity="warning", timeout=8)
+        self._alarms_shown = keys

@@ -28,7 +28,7 @@ class StartScreen(Screen):
         Binding("enter", "open_selected", "Open", show=True),
         Binding("o", "open_file", "Open file…"),
         Binding("question_mark", "app.help", "Help"),
-        Binding("q", "app.quit", "Quit", show=False),
+        Binding("q", "app.quit_app", "Quit (asks)", show=False),
     ]
 
     def __init__(self, entries: list[Entry]) -> None:

@@ -1,7 +1,8 @@
 """Top-down map widget: state in, :func:`groundstation.tui.formatting.render_map` out.
 
-Keys while focused: arrows pan, ``+``/``-`` zoom, ``0`` fits the scenario; the mouse
-wheel zooms and a click centres the map there.
+Keys while focused: arrows pan, ``+``/``-`` zoom, ``0`` fits the scenario, ``f`` follows
+the vehicle; the mouse wheel zooms, a click centres the map there, and the point under
+the mouse is reported (:class:`MapWidget.CursorMoved`) for the lat/lon readout.
 """
 
 from __future__ import annotations
@@ -12,6 +13,7 @@ import numpy as np
 from rich.text import Text
 from textual import events
 from textual.binding import Binding
+from textual.message import Message
 from textual.widget import Widget
 
 from groundstation.tui import formatting as fm
@@ -29,7 +31,15 @@ class MapWidget(Widget, can_focus=True):
         Binding("plus,equals_sign", "zoom(1.5)", "Zoom in", show=False),
         Binding("minus", "zoom(0.6667)", "Zoom out", show=False),
         Binding("0", "fit", "Fit map", show=False),
+        Binding("f", "follow", "Follow the vehicle (toggle)", show=False),
     ]
+
+    class CursorMoved(Message):
+        """The ground point (x, y, local m) under the mouse."""
+
+        def __init__(self, xy: tuple[float, float]) -> None:
+            super().__init__()
+            self.xy = xy
 
     def __init__(self, scenario: Scenario, **kw: Any) -> None:
         super().__init__(**kw)
@@ -41,6 +51,8 @@ class MapWidget(Widget, can_focus=True):
         self.target: np.ndarray | None = None
         self.violation: np.ndarray | None = None
         self.t_s = 0.0
+        self.follow = False
+        self.cursor: np.ndarray | None = None
 
     # -- state -------------------------------------------------------------------------
     def show(self, **changes: Any) -> None:
@@ -51,6 +63,9 @@ class MapWidget(Widget, can_focus=True):
             setattr(self, k, v)
         if "scenario" in changes:
             self.view = None
+        if self.follow and self.vehicle is not None and "vehicle" in changes:
+            v = self.current_view()
+            self.view = fm.MapView(cx=float(self.vehicle[0]), cy=float(self.vehicle[1]), span_x=v.span_x)
         self.refresh()
 
     def current_view(self) -> fm.MapView:
@@ -63,7 +78,8 @@ class MapWidget(Widget, can_focus=True):
             return Text("")
         try:
             return fm.render_map(self.scenario, self.paths, w, h, view=self.current_view(), vehicle=self.vehicle,
-                                 trail=self.trail, target=self.target, violation=self.violation, t_s=self.t_s)
+                                 trail=self.trail, target=self.target, violation=self.violation, t_s=self.t_s,
+                                 cursor=self.cursor)
         except Exception as e:  # a drawing bug must not crash the app
             return Text(f"cannot draw: {type(e).__name__}: {e}", style="red")
 
@@ -80,7 +96,23 @@ class MapWidget(Widget, can_focus=True):
 
     def action_fit(self) -> None:
         self.view = None
+        self.follow = False
         self.refresh()
+
+    def action_follow(self) -> None:
+        self.follow = not self.follow
+        if self.follow and self.vehicle is not None:
+            self.show(vehicle=self.vehicle)
+        self.app.notify("map follows the vehicle" if self.follow else "map stays put", timeout=2)
+
+    def world_at(self, x: int, y: int) -> tuple[float, float]:
+        """Ground point (local m) of the cell at column ``x``, row ``y``."""
+        v = self.current_view()
+        xs, ys = fm.cell_centres(v, max(self.size.width, 1), max(self.size.height, 1))
+        return float(xs[min(max(x, 0), len(xs) - 1)]), float(ys[min(max(y, 0), len(ys) - 1)])
+
+    def on_mouse_move(self, event: events.MouseMove) -> None:
+        self.post_message(self.CursorMoved(self.world_at(event.x, event.y)))
 
     def on_mouse_scroll_up(self, event: events.MouseScrollUp) -> None:
         self.action_zoom(1.25)
@@ -91,9 +123,7 @@ class MapWidget(Widget, can_focus=True):
         event.stop()
 
     def on_click(self, event: events.Click) -> None:
-        v = self.current_view()
-        xs, ys = fm.cell_centres(v, max(self.size.width, 1), max(self.size.height, 1))
-        col = min(max(event.x, 0), len(xs) - 1)
-        row = min(max(event.y, 0), len(ys) - 1)
-        self.view = fm.MapView(cx=float(xs[col]), cy=float(ys[row]), span_x=v.span_x)
+        x, y = self.world_at(event.x, event.y)
+        self.view = fm.MapView(cx=x, cy=y, span_x=self.current_view().span_x)
+        self.follow = False
         self.refresh()

@@ -13,7 +13,8 @@ from planners.scenario import Scenario
 
 
 class ProfileWidget(Widget):
-    """Altitude along the active path over the ground and the obstacles under it."""
+    """Altitude along the active path over the ground and the obstacles under it, with the
+    vehicle at its real altitude and the altitudes it flew."""
 
     def __init__(self, scenario: Scenario, **kw: Any) -> None:
         super().__init__(**kw)
@@ -21,6 +22,8 @@ class ProfileWidget(Widget):
         self.path: np.ndarray | None = None
         self.violation: np.ndarray | None = None
         self.vehicle_s: float | None = None  # the vehicle's horizontal distance along the path
+        self.vehicle_z: float | None = None  # its real altitude (local U, m)
+        self.flown: np.ndarray | None = None  # (k, 2) distance along the path, real altitude
 
     def show(self, **changes: Any) -> None:
         for k, v in changes.items():
@@ -35,6 +38,6 @@ class ProfileWidget(Widget):
             return Text("")
         try:
             return fm.render_profile(self.scenario, self.path, w, h, violation=self.violation,
-                                     vehicle_s=self.vehicle_s)
+                                     vehicle_s=self.vehicle_s, vehicle_z=self.vehicle_z, flown=self.flown)
         except Exception as e:  # a drawing bug must not crash the app
             return Text(f"cannot draw: {type(e).__name__}: {e}", style="red")
