@@ -3,8 +3,9 @@ the mission table follows MISSION_CURRENT, jump/hold/resume reach the vehicle, a
 cuts an obstacle is flagged at once, link loss sounds within 3 s, AGL and the side view
 show the real altitude, env4's obstacles move, keys that quit or leave ask first.
 
-One short env3 flight (emulator at 5x) carries most checks; the map1 and env4 flights stop
-as soon as they have shown what they check.
+One short env3 flight (emulator at 5x) carries most checks in the default suite; the map1
+(AGL, side view) and env4 (moving obstacles) flights are ``slow`` and stop as soon as they
+have shown what they check.
 """
 
 from __future__ import annotations
@@ -159,6 +160,7 @@ async def test_env3_flight_mission_table_jump_hold_resume_edit_and_link_loss():
         assert not scr.telemetry().link_ok
 
 
+@pytest.mark.slow  # a second flight; the default suite keeps env3's (formatting tests cover the side view)
 async def test_map1_agl_is_terrain_clearance_and_the_side_view_shows_real_altitude():
     app = UavplanApp(["map1"], speedup=10)
     async with app.run_test(size=SIZE) as pilot:
@@ -196,6 +198,7 @@ async def test_map1_agl_is_terrain_clearance_and_the_side_view_shows_real_altitu
         assert prof.flown is not None and len(prof.flown) >= 2
 
 
+@pytest.mark.slow  # a third flight; test_tui_formatting checks the drawing at two times in the default suite
 async def test_env4_moving_obstacles_drawn_at_the_flight_time():
     app = UavplanApp(["env4"], speedup=5)
     async with app.run_test(size=SIZE) as pilot:
