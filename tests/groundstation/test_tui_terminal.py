@@ -21,11 +21,20 @@ UAVPLAN = Path(sys.executable).parent / "uavplan"
 ANSI = re.compile(rb"\x1b\[[0-9;?<>=]*[A-Za-z]")
 
 
+def _set_size(fd: int, rows: int = 50, cols: int = 160) -> None:
+    """The child's terminal size, set before the app starts: on the pty and in COLUMNS/LINES
+    (Textual reads shutil.get_terminal_size, which under pytest fell back to 80x24, where
+    the scenario screen folds its summary line away)."""
+    fcntl.ioctl(fd, termios.TIOCSWINSZ, struct.pack("HHHH", rows, cols, 0, 0))
+    os.environ["COLUMNS"], os.environ["LINES"] = str(cols), str(rows)
+
+
 def run_in_terminal(argv: list[str], want: bytes, timeout_s: float = 30.0) -> tuple[float | None, int, str]:
     """Start ``argv`` on a 160x50 pty; seconds until ``want`` is on screen, exit code after ctrl+q, text."""
     t0 = time.perf_counter()
     pid, fd = pty.fork()
-    if pid == 0:  # child
+    if pid == 0:  # child: the size is set before the app starts, so it never reads 80x24 first
+        _set_size(0)
         os.environ["TERM"] = "xterm-256color"
         os.execv(argv[0], argv)
     fcntl.ioctl(fd, termios.TIOCSWINSZ, struct.pack("HHHH", 50, 160, 0, 0))
@@ -74,6 +83,7 @@ def test_lost_terminal_sighup_ends_the_app_cleanly(tmp_path):
     err_file = tmp_path / "stderr.txt"
     pid, fd = pty.fork()
     if pid == 0:  # child: the terminal is the pty, stderr a file (it outlives the terminal)
+        _set_size(0)
         os.environ["TERM"] = "xterm-256color"
         e = os.open(str(err_file), os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
         os.dup2(e, 2)
