@@ -168,12 +168,17 @@ def test_free_space_runs_are_repeated_free_steps(monkeypatch):
 
 
 def test_step_budget_grows_with_the_route():
-    from planners.obstacle_planners._rollout import Termination, default_termination
+    from planners.obstacle_planners._rollout import (
+        MAX_ROLLOUT_STEPS,
+        Termination,
+        default_termination,
+    )
 
     t = default_termination()
     assert FPAPFParams().termination == t
     assert t.budget(np.zeros(3), np.array([180.0, 180.0, 5.0])) == 2000  # Env 3: unchanged
-    assert t.budget(np.zeros(3), np.array([5000.0, 5000.0, 0.0])) == 14143
+    assert t.budget(np.zeros(3), np.array([2000.0, 2000.0, 0.0])) == 5657
+    assert t.budget(np.zeros(3), np.array([9.9e6, 9.9e6, 0.0])) == MAX_ROLLOUT_STEPS  # capped
     assert Termination(max_steps=5).budget(np.zeros(3), np.array([5000.0, 0, 0])) == 5  # as asked
     with pytest.raises(ValueError):
         Termination(max_steps_per_m=-1)
