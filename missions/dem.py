@@ -6,6 +6,18 @@ its ModelTiepoint/ModelPixelScale and the projected CRS, all of which tifffile e
 GeoTIFF keys. The raster is placed in the scenario's local ENU frame around ``home``
 (or around the raster's centre when the scenario gives no home) by an affine map fitted
 at the origin (see :class:`planners.terrain.RasterTerrain`).
+
+Kilometre-scale rasters (issue 22): a DEM of tens of millions of cells is not read into
+memory. When the image is stored uncompressed and contiguously (one strip, or strips /
+full-width tiles back to back, no predictor: what GDAL writes by default and what
+``missions.synthetic_dem`` writes), the cells are a read-only ``numpy.memmap`` of the
+file at the image's offset (tifffile's ``TiffPage.is_final`` says when; an unaligned
+offset, as in the bundled Christmas Island file, is fine for numpy). The operating
+system then pages in only the cells that queries touch, and several processes planning
+on the same file share its pages. Other layouts (compressed, predicted, narrow tiles)
+are decoded once into an array of the file's own dtype (4 bytes a cell for float32:
+100 MB for 25 million cells), never widened to float64. Either way
+:class:`~planners.terrain.RasterTerrain` keeps the cells as they are, without a copy.
 """
 
 from __future__ import annotations
@@ -30,16 +42,25 @@ class DemError(ValueError):
 
 @dataclass(frozen=True, kw_only=True, eq=False)
 class GeoRaster:
-    """A single-band raster: ``heights[row, col]`` (NaN = nodata), cell centre of (0, 0)
-    at projected (e0, n0), ``cell`` metres, CRS as a pyproj CRS."""
+    """A single-band raster: ``cells[row, col]`` as stored (read-only; a memory map when
+    the file allows one), ``nodata`` the file's GDAL_NODATA value (None without one),
+    cell centre of (0, 0) at projected (e0, n0), ``cell`` metres, CRS as a pyproj CRS."""
 
-    heights: np.ndarray
+    cells: np.ndarray
     e0: float
     n0: float
     cell_e: float
     cell_n: float
     crs: Any
     path: str
+    nodata: float | None = None
+    memory_mapped: bool = False
+
+    @property
+    def heights(self) -> np.ndarray:
+        """The whole raster as float64 with NaN for nodata: a full copy (8 bytes a cell),
+        for tools and tests on small rasters."""
+        return nodata_as_nan(self.cells, self.nodata)
 
     def cell_center_projected(self, col: np.ndarray, row: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         return self.e0 + np.asarray(col) * self.cell_e, self.n0 - np.asarray(row) * self.cell_n
@@ -78,8 +99,31 @@ def _crs_from_geokeys(g: dict[str, Any], path: str) -> Any:
     raise DemError(f"{path}: unsupported GeoTIFF projection ({name}); need an EPSG code or UTM")
 
 
-def read_geotiff(path: str | Path) -> GeoRaster:
-    """Read a single-band projected GeoTIFF DEM; nodata becomes NaN."""
+def nodata_as_nan(cells: np.ndarray, nodata: float | None) -> np.ndarray:
+    """``cells`` (any shape) as float64 with NaN where nodata or not finite."""
+    h = np.array(cells, dtype=float)
+    if nodata is not None and math.isfinite(nodata):
+        # float32 rasters store -3.4028234e+38 while the tag says -3.402823e+38
+        h[np.abs(h - nodata) <= 1e-6 * abs(nodata)] = np.nan
+    h[~np.isfinite(h)] = np.nan
+    return h
+
+
+def _cells(tif: Any, page: Any, p: str, memory_map: bool) -> tuple[np.ndarray, bool]:
+    """The page's cells without widening: a read-only memory map of the file when the
+    image is stored in final form (uncompressed, contiguous), else one decode."""
+    if memory_map and page.is_final and page.dtype is not None and page.samplesperpixel == 1:
+        cells = np.memmap(p, dtype=page.dtype.newbyteorder(tif.byteorder), mode="r",
+                          offset=int(page.dataoffsets[0]), shape=tuple(page.shape))
+        return cells, True
+    cells = page.asarray()
+    cells.setflags(write=False)
+    return cells, False
+
+
+def read_geotiff(path: str | Path, *, memory_map: bool = True) -> GeoRaster:
+    """Read a single-band projected GeoTIFF DEM (cells memory-mapped when the file's
+    layout allows and ``memory_map``; see the module docstring)."""
     import tifffile
 
     p = str(path)
@@ -91,42 +135,56 @@ def read_geotiff(path: str | Path) -> GeoRaster:
             warnings.simplefilter("ignore")  # tifffile warns about float64 GDAL_NODATA in float32 files
             with tifffile.TiffFile(p) as tif:
                 page = tif.pages[0]
-                heights = page.asarray().astype(float)
+                if len(page.shape) != 2:
+                    raise DemError(f"{p}: expected a single-band raster, got shape {tuple(page.shape)}")
+                cells, mapped = _cells(tif, page, p, memory_map)
                 geo = tif.geotiff_metadata or {}
                 nodata_tag = page.tags.get("GDAL_NODATA")  # type: ignore[union-attr]
                 nodata = float(str(nodata_tag.value).strip("\x00 ")) if nodata_tag is not None else None
+    except DemError:
+        raise
     except FileNotFoundError:
         raise DemError(f"{p}: no such file") from None
     except Exception as e:  # tifffile raises many kinds for bad files
         raise DemError(f"{p}: not a readable GeoTIFF ({type(e).__name__}: {e})") from None
     finally:
         log.setLevel(level)
-    if heights.ndim != 2:
-        raise DemError(f"{p}: expected a single-band raster, got shape {heights.shape}")
+    if not (np.issubdtype(cells.dtype, np.floating) or np.issubdtype(cells.dtype, np.integer)):
+        raise DemError(f"{p}: expected real cell values, got {cells.dtype}")
+    if min(cells.shape) < 2:
+        raise DemError(f"{p}: a DEM needs at least 2x2 cells, got {cells.shape[0]}x{cells.shape[1]}")
     if "ModelPixelScale" not in geo or "ModelTiepoint" not in geo:
         raise DemError(f"{p}: no georeferencing (ModelPixelScale/ModelTiepoint)")
     sx, sy = geo["ModelPixelScale"][:2]
     i, j, _, tie_e, tie_n, _ = geo["ModelTiepoint"][:6]
-    if nodata is not None:
-        # float32 rasters store -3.4028234e+38 while the tag says -3.402823e+38
-        heights[np.isclose(heights, nodata, rtol=1e-6)] = np.nan
-    heights[~np.isfinite(heights)] = np.nan
     area = int(geo.get("GTRasterTypeGeoKey", 1)) == 1  # PixelIsArea: tiepoint at cell corner
     half = 0.5 if area else 0.0
     e0 = tie_e + (half - i) * sx
     n0 = tie_n - (half - j) * sy
-    return GeoRaster(heights=heights, e0=float(e0), n0=float(n0), cell_e=float(sx),
-                     cell_n=float(sy), crs=_crs_from_geokeys(geo, p), path=p)
+    return GeoRaster(cells=cells, e0=float(e0), n0=float(n0), cell_e=float(sx),
+                     cell_n=float(sy), crs=_crs_from_geokeys(geo, p), path=p, nodata=nodata,
+                     memory_mapped=mapped)
 
 
 def raster_center_home(r: GeoRaster) -> Home:
     """Home at the raster's central cell, on the ground."""
-    nr, nc = r.heights.shape
+    nr, nc = r.cells.shape
     ci, cj = (nr - 1) // 2, (nc - 1) // 2
     e, n = r.cell_center_projected(np.array(cj), np.array(ci))
     lat, lon = r.to_geodetic(e, n)
-    alt = float(r.heights[ci, cj]) if math.isfinite(r.heights[ci, cj]) else float(np.nanmean(r.heights))
-    return Home(lat=float(lat), lon=float(lon), alt=alt)
+    centre = float(nodata_as_nan(r.cells[ci, cj], r.nodata))
+    return Home(lat=float(lat), lon=float(lon), alt=centre if math.isfinite(centre) else _nanmean(r))
+
+
+def _nanmean(r: GeoRaster) -> float:
+    """Mean of the finite cells, a block of rows at a time (no copy of the raster)."""
+    total, count = 0.0, 0
+    for r0 in range(0, r.cells.shape[0], 256):
+        h = nodata_as_nan(r.cells[r0:r0 + 256], r.nodata)
+        ok = np.isfinite(h)
+        total += float(h[ok].sum())
+        count += int(ok.sum())
+    return total / count if count else 0.0
 
 
 def place(r: GeoRaster, home: Home, *, nodata: str | float = "obstacle",
@@ -143,7 +201,8 @@ def place(r: GeoRaster, home: Home, *, nodata: str | float = "obstacle",
     row = (r.n0 - n) / r.cell_n
     dcol = ((col[1] - col[2]) / (2 * step), (col[3] - col[4]) / (2 * step))
     drow = ((row[1] - row[2]) / (2 * step), (row[3] - row[4]) / (2 * step))
-    return RasterTerrain(heights=r.heights - home.alt, origin_cell=(float(col[0]), float(row[0])),
+    return RasterTerrain(cells=r.cells, datum_m=float(home.alt), nodata_value=r.nodata,
+                         origin_cell=(float(col[0]), float(row[0])),
                          col_per_m=dcol, row_per_m=drow, cell_size_m=min(r.cell_e, r.cell_n),
                          nodata=nodata, outside=outside, source=r.path)
 

@@ -375,20 +375,14 @@ def _peak_slope(terrain: PeakTerrain, scenario: Scenario, cell_m: float = 5.0) -
     return min(crude, max(inside, outside))
 
 
-def _finite_diff_max(h: FloatArray, axis: int) -> float:
-    d = np.abs(np.diff(h, axis=axis))
-    d = d[np.isfinite(d)]
-    return float(d.max()) if d.size else 0.0
-
-
 def _raster_slope(terrain: RasterTerrain) -> float:
     """Slope bound of a DEM over its finite cells (per metre, through the affine map).
 
     Infinite cells (nodata or outside as obstacles) are walls, not slopes: they are
-    found by the samples only (see ``segments_clear``).
+    found by the samples only (see ``segments_clear``). The raster's steps come from one
+    cached scan of its rows (``RasterTerrain.max_cell_steps``), not a copy of it.
     """
-    h = terrain.heights
-    grad_cells = math.hypot(_finite_diff_max(h, 1), _finite_diff_max(h, 0))  # per cell index
+    grad_cells = math.hypot(*terrain.max_cell_steps())  # per cell index
     m = np.array([terrain.col_per_m, terrain.row_per_m], dtype=float)  # d(col,row)/d(x,y)
     return grad_cells * float(np.linalg.norm(m, 2))
 

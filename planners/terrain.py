@@ -2,14 +2,18 @@
 
 Both answer ``height(x, y)`` for arrays of any (broadcastable) shape, vectorized
 with numpy. The grid form uses bilinear interpolation so that a DEM (issue 15)
-plugs in through the same query as the synthetic peaks.
+plugs in through the same query as the synthetic peaks. A DEM (:class:`RasterTerrain`)
+keeps its raster as given (a memory map of a kilometre-scale GeoTIFF, issue 22) and
+reads only the corner cells of the points asked for.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from functools import cached_property
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -125,12 +129,14 @@ class PeakTerrain:
         return float(min(min(p.spread) for p in self.peaks))
 
 
-def _bilinear(h: FloatArray, fc: FloatArray, fr: FloatArray
+def _bilinear(h: NDArray[Any], fc: FloatArray, fr: FloatArray,
+              corner: Callable[[NDArray[Any]], FloatArray] | None = None
               ) -> tuple[FloatArray, tuple[FloatArray, ...], NDArray[np.bool_]]:
     """Bilinear heights of grid ``h`` (row = y) at fractional (column, row) indices,
     clamped to the grid: ``(z, the four corner heights, non-finite index mask)``. Shared by
     :class:`GridTerrain` and :class:`RasterTerrain`, which differ in what the edges and
-    nodata cells mean."""
+    nodata cells mean. ``corner`` maps gathered cell values to heights (the raster's
+    datum and nodata); only the query's corners are read, never the whole grid."""
     nr, nc = h.shape
     nonfinite = ~(np.isfinite(fc) & np.isfinite(fr))  # NaN/inf coordinates: the caller's NaN
     cc = np.clip(np.where(nonfinite, 0.0, fc), 0.0, nc - 1.0)
@@ -139,7 +145,9 @@ def _bilinear(h: FloatArray, fc: FloatArray, fr: FloatArray
     i = np.minimum(np.floor(cr).astype(np.intp), nr - 2)
     tx = cc - j
     ty = cr - i
-    corners = (h[i, j], h[i, j + 1], h[i + 1, j], h[i + 1, j + 1])
+    corners: tuple[FloatArray, ...] = (h[i, j], h[i, j + 1], h[i + 1, j], h[i + 1, j + 1])
+    if corner is not None:
+        corners = tuple(corner(c) for c in corners)
     h00, h01, h10, h11 = corners
     with np.errstate(invalid="ignore"):  # inf corners (nodata as obstacle) times 0
         z = h00 * (1 - tx) * (1 - ty) + h01 * tx * (1 - ty) + h10 * (1 - tx) * ty + h11 * tx * ty
@@ -212,6 +220,12 @@ class GridTerrain:
 
 
 
+#: Rows of the raster visited at a time by the whole-raster scans of :class:`RasterTerrain`
+#: (highest cell, largest step between neighbours): 256 rows of a 5,000-column raster are
+#: 10 MB of float64, so a scan of a 25-million-cell DEM never holds more than that.
+SCAN_ROWS = 256
+
+
 @dataclass(frozen=True, kw_only=True, eq=False)
 class RasterTerrain:
     """A georeferenced elevation raster (DEM) seen from the scenario's local ENU frame.
@@ -224,38 +238,76 @@ class RasterTerrain:
     millimetres. Heights are bilinear between cell centres, so a query at a cell centre
     returns that cell's value.
 
-    ``heights`` are metres above the frame datum (``dem - home.alt``), NaN for nodata.
+    ``cells`` are the raster as stored (any real dtype, typically float32 or int16, and
+    typically a read-only ``numpy.memmap`` of the GeoTIFF: ``missions.dem``); a height is
+    ``cells[row, col] - datum_m`` metres above the frame datum (``datum_m`` is
+    ``home.alt``). Cells equal to ``nodata_value`` (the file's GDAL_NODATA; relative
+    tolerance 1e-6, since float32 files store -3.4028234e+38 where the tag says
+    -3.402823e+38) or not finite are nodata.
+
+    Memory: the raster is never copied. A query reads the four corner cells of each
+    point (``cells[i, j]`` gathers, so a memory map pages in only the cells a swarm's
+    samples touch) and allocates about a dozen float64 arrays the size of the query
+    (for a swarm of 50 paths x 67 samples, 30 kB; for the exact check of 51 candidate
+    paths of 11 legs x 257 samples, 17 MB), whatever the raster's size. The whole-raster
+    scans (:attr:`max_height`, :meth:`max_cell_steps`) run once per terrain, :data:`SCAN_ROWS`
+    rows at a time, and are cached.
+
     Nodata cells and points outside the raster follow ``nodata`` / ``outside``:
     ``"obstacle"`` (default) makes them infinitely high, so any path through them
     collides; ``"clamp"`` (outside only) uses the nearest edge cell; a float uses that
-    height. Nothing is ever silently treated as zero.
+    height (in the local frame, metres above the datum). Nothing is ever silently
+    treated as zero.
     """
 
-    heights: FloatArray = field(repr=False)
+    cells: NDArray[Any] = field(repr=False)
     origin_cell: tuple[float, float]  # (col, row) of local (0, 0)
     col_per_m: tuple[float, float]  # d col / d(x, y)
     row_per_m: tuple[float, float]  # d row / d(x, y)
     cell_size_m: float
+    datum_m: float = 0.0
+    nodata_value: float | None = None
     nodata: str | float = "obstacle"
     outside: str | float = "obstacle"
     source: str = ""
 
     def __post_init__(self) -> None:
-        h = np.array(self.heights, dtype=float)
-        if h.ndim != 2 or min(h.shape) < 2:
+        c = self.cells
+        if not isinstance(c, np.ndarray):  # an ndarray (or memmap) is kept as it is: no copy
+            c = np.asarray(c, dtype=float)
+        if c.ndim != 2 or min(c.shape) < 2:
             raise ValueError("a DEM needs a 2-D raster of at least 2x2 cells")
+        if not (np.issubdtype(c.dtype, np.floating) or np.issubdtype(c.dtype, np.integer)):
+            raise ValueError(f"a DEM needs real cell values, got dtype {c.dtype}")
         for name in ("nodata", "outside"):
             v = getattr(self, name)
             if isinstance(v, str) and v not in ("obstacle", "clamp"):
                 raise ValueError(f"{name} must be 'obstacle', 'clamp' or a height, got {v!r}")
         if self.nodata == "clamp":
             raise ValueError("nodata cannot be 'clamp'; use 'obstacle' or a fill height")
-        if not isinstance(self.nodata, str):
-            h = np.where(np.isnan(h), float(self.nodata), h)
-        elif self.nodata == "obstacle":
-            h = np.where(np.isnan(h), np.inf, h)
-        h.setflags(write=False)
-        object.__setattr__(self, "heights", h)
+        if c.flags.writeable:
+            c = c.view()  # a read-only view of the caller's array (the caller's stays writable)
+            c.setflags(write=False)
+        object.__setattr__(self, "cells", c)
+
+    def _heights_of(self, raw: NDArray[Any]) -> FloatArray:
+        """Cell values (any shape) as local heights: ``raw - datum``, nodata per policy
+        (``inf`` for obstacle)."""
+        v = np.asarray(raw, dtype=float) - self.datum_m
+        bad = ~np.isfinite(v)
+        nd = self.nodata_value
+        if nd is not None and math.isfinite(nd):
+            bad |= np.abs(v - (nd - self.datum_m)) <= 1e-6 * abs(nd)
+        if np.any(bad):
+            v[bad] = np.inf if self.nodata == "obstacle" else float(self.nodata)  # type: ignore[arg-type]
+        return v
+
+    @property
+    def heights(self) -> FloatArray:
+        """The whole raster as local heights (``inf`` where nodata is an obstacle): a full
+        float64 copy (8 bytes a cell), for tools and tests on small rasters. Queries go
+        through :meth:`height`, which never copies the raster."""
+        return self._heights_of(self.cells)
 
     def cell_of(self, x: ArrayLike, y: ArrayLike) -> tuple[FloatArray, FloatArray]:
         """Fractional (col, row) of local points."""
@@ -275,20 +327,54 @@ class RasterTerrain:
 
     def height(self, x: ArrayLike, y: ArrayLike) -> FloatArray:
         fc, fr = self.cell_of(x, y)
-        z, corners, nonfinite = _bilinear(self.heights, fc, fr)
+        z, corners, nonfinite = _bilinear(self.cells, fc, fr, corner=self._heights_of)
         # an infinite (nodata-as-obstacle) corner makes the whole cell an obstacle
         bad = ~np.logical_and.reduce([np.isfinite(c) for c in corners])
         if np.any(bad):
             z = np.where(bad, np.inf, z)
         if self.outside != "clamp":
             fill = np.inf if self.outside == "obstacle" else float(self.outside)
-            z = np.where(_off_grid(self.heights, fc, fr), fill, z)
+            z = np.where(_off_grid(self.cells, fc, fr), fill, z)
         return np.where(nonfinite, np.nan, z) if np.any(nonfinite) else z
 
-    @property
+    def _row_blocks(self, overlap: int = 0) -> Iterator[FloatArray]:
+        """Local heights of :data:`SCAN_ROWS` rows at a time (consecutive blocks share
+        ``overlap`` rows)."""
+        nr = self.cells.shape[0]
+        for r0 in range(0, nr - overlap, SCAN_ROWS):
+            yield self._heights_of(self.cells[r0:min(nr, r0 + SCAN_ROWS + overlap)])
+
+    @cached_property
     def max_height(self) -> float:
-        finite = self.heights[np.isfinite(self.heights)]
-        return float(finite.max()) if finite.size else 0.0
+        """Highest finite cell (local frame); 0 when no cell is finite. One scan, cached."""
+        best = -np.inf
+        for h in self._row_blocks():
+            finite = h[np.isfinite(h)]
+            if finite.size:
+                best = max(best, float(finite.max()))
+        return best if math.isfinite(best) else 0.0
+
+    @cached_property
+    def _cell_steps(self) -> tuple[float, float]:
+        step_col = step_row = 0.0
+        for h in self._row_blocks(overlap=1):
+            with np.errstate(invalid="ignore"):
+                for axis in (1, 0):
+                    d = np.abs(np.diff(h, axis=axis))
+                    d = d[np.isfinite(d)]
+                    if d.size:
+                        if axis == 1:
+                            step_col = max(step_col, float(d.max()))
+                        else:
+                            step_row = max(step_row, float(d.max()))
+        return step_col, step_row
+
+    def max_cell_steps(self) -> tuple[float, float]:
+        """Largest height difference (m) between finite neighbours along a row (next
+        column) and along a column (next row): the slope bound of the raster per cell
+        index (``planners.geometry.terrain_lipschitz``). Infinite cells (nodata as an
+        obstacle) are walls, not slopes, and are left out. One scan, cached."""
+        return self._cell_steps
 
     @property
     def min_feature(self) -> float:
@@ -296,7 +382,7 @@ class RasterTerrain:
 
     def extent(self) -> tuple[tuple[float, float], tuple[float, float]]:
         """Local x and y ranges covered by the raster's cell centres (axis-aligned hull)."""
-        nr, nc = self.heights.shape
+        nr, nc = self.cells.shape
         x, y = self.local_of(np.array([0, nc - 1, 0, nc - 1]), np.array([0, 0, nr - 1, nr - 1]))
         return (float(x.min()), float(x.max())), (float(y.min()), float(y.max()))
 
