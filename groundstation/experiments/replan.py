@@ -16,9 +16,10 @@ seconds), and the mean extra length of the flown track (the emulator's odometer)
 oracle's: the flown polyline of a mission planned knowing every event before take-off (the
 zones as static obstacles, the moving obstacles' true motion).
 
-The emulator runs in this process (its own asyncio loop, shared with the ground station):
-planning holds the interpreter for part of each replan, which slows the emulator's clock
-as well; the vehicle-second latencies include that.
+The emulator runs in a process of its own (:class:`sitl.emulator.process.EmulatorProcess`),
+as a vehicle runs on its own processor: the ground station's planning does not stall the
+vehicle's clock or its side of the link (sharing one interpreter, it did: the latencies of
+the first runs included the vehicle's stalls).
 """
 
 from __future__ import annotations
@@ -96,7 +97,7 @@ async def fly_trial(sc: Scenario, *, replanning: bool, speedup: float, rng: np.r
     from groundstation.replan.predict import ReplanParams
     from groundstation.replan.replanner import static_part
     from planners.plan import plan
-    from sitl.emulator import Emulator
+    from sitl.emulator.process import EmulatorProcess
 
     plan_rng, fly_rng = rng.spawn(2)
     st = static_part(sc)
@@ -105,8 +106,10 @@ async def fly_trial(sc: Scenario, *, replanning: bool, speedup: float, rng: np.r
     chk = check_mission(built.mission, scenario=st, path=built.path, rng=np.random.default_rng(0))
     est = chk.estimate_s
     timeout = 3.0 * est / speedup + 60.0
-    emu = Emulator(ops.emulator_config(sc, built.mission, speedup=speedup), ["udpin:127.0.0.1:0"], scenario=sc)
-    await emu.start()
+    # the vehicle in its own process: planning in this one does not slow its clock or link
+    emu = EmulatorProcess(ops.emulator_config(sc, built.mission, speedup=speedup), ["udpin:127.0.0.1:0"],
+                          scenario=sc)
+    await asyncio.to_thread(emu.start)
     row: dict[str, Any] = {"mode": "replan" if replanning else "baseline"}
     t0 = time.monotonic()
     try:
@@ -124,17 +127,23 @@ async def fly_trial(sc: Scenario, *, replanning: bool, speedup: float, rng: np.r
         finally:
             await v.close()
     finally:
-        st_ = emu.status()
-        await emu.stop()
+        final = await asyncio.to_thread(emu.stop)
+    if final is None:
+        raise RuntimeError("the emulator process died during the flight")
+    st_, world = final
     e, n, _ = st_.position_enu
+    done = [x for x in recs if x.outcome in ("replanned", "resumed")]
     row.update(
         wall_s=time.monotonic() - t0,
         completed=row["outcome"] == "landed" and math.hypot(e - sc.goal[0], n - sc.goal[1]) <= GOAL_TOLERANCE_M,
-        collisions=st_.collisions, violations=st_.violations, odometer_m=emu.world.odometer_m if emu.world else 0.0,
-        replans=sum(1 for x in recs if x.outcome in ("replanned", "resumed")),
+        collisions=world.collisions, violations=world.violations, odometer_m=world.odometer_m,
+        min_clearance_m=world.min_clearance_m if math.isfinite(world.min_clearance_m) else None,
+        incidents=[f"{i.kind} at t={i.world_s:.1f} s ({i.what})" for i in world.incidents],
+        replans=len(done),
         holds=sum(1 for x in recs if x.outcome == "hold"),
-        latency_wall_s=[x.latency_wall_s for x in recs if x.outcome in ("replanned", "resumed")],
-        latency_sim_s=[x.latency_sim_s for x in recs if x.outcome in ("replanned", "resumed")],
+        latency_wall_s=[x.latency_wall_s for x in done],
+        latency_sim_s=[x.latency_sim_s for x in done],
+        plan_s=[x.plan_s for x in done], gate_s=[x.gate_s for x in done], upload_s=[x.upload_s for x in done],
         causes=[x.line() for x in recs])
     return row
 
