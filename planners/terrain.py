@@ -250,7 +250,7 @@ class RasterTerrain:
     samples touch) and allocates about a dozen float64 arrays the size of the query
     (for a swarm of 50 paths x 67 samples, 30 kB; for the exact check of 51 candidate
     paths of 11 legs x 257 samples, 17 MB), whatever the raster's size. The whole-raster
-    scans (:attr:`max_height`, :meth:`max_cell_steps`) run once per terrain, :data:`SCAN_ROWS`
+    scans (:attr:`max_height`, :attr:`min_height`, :meth:`max_cell_steps`) run once per terrain, :data:`SCAN_ROWS`
     rows at a time, and are cached.
 
     Nodata cells and points outside the raster follow ``nodata`` / ``outside``:
@@ -345,14 +345,23 @@ class RasterTerrain:
             yield self._heights_of(self.cells[r0:min(nr, r0 + SCAN_ROWS + overlap)])
 
     @cached_property
-    def max_height(self) -> float:
-        """Highest finite cell (local frame); 0 when no cell is finite. One scan, cached."""
-        best = -np.inf
+    def _extremes(self) -> tuple[float, float]:
+        lo, hi = np.inf, -np.inf
         for h in self._row_blocks():
             finite = h[np.isfinite(h)]
             if finite.size:
-                best = max(best, float(finite.max()))
-        return best if math.isfinite(best) else 0.0
+                lo, hi = min(lo, float(finite.min())), max(hi, float(finite.max()))
+        return (lo, hi) if math.isfinite(hi) else (0.0, 0.0)
+
+    @property
+    def max_height(self) -> float:
+        """Highest finite cell (local frame); 0 when no cell is finite. One scan, cached."""
+        return self._extremes[1]
+
+    @property
+    def min_height(self) -> float:
+        """Lowest finite cell (local frame); 0 when no cell is finite (same scan)."""
+        return self._extremes[0]
 
     @cached_property
     def _cell_steps(self) -> tuple[float, float]:
