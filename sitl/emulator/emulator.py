@@ -3,6 +3,11 @@
 ``Emulator`` is asyncio (``await emu.start()`` / ``await emu.stop()`` or ``async with``);
 :class:`EmulatorThread` runs one on its own event loop in a thread for synchronous callers
 (TUI, demo, tests). Stopping closes every socket and ends the thread: nothing is left behind.
+
+The lifecycle lives in :class:`SimLoop` and :class:`LoopThread`, which
+:class:`sitl.emulator.fleet.FleetEmulator` shares; a fleet drives its vehicles through
+the emulator's public steps (:meth:`Emulator.step_sim`, :meth:`Emulator.service`,
+:meth:`Emulator.endpoint_options`, :meth:`Emulator.attach`) instead of a loop of their own.
 """
 
 from __future__ import annotations
@@ -12,6 +17,7 @@ import threading
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any, Self
 
 import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as mav
@@ -66,7 +72,85 @@ class EmulatorStatus:
                 f"rx {self.received} rej {self.rejected}")
 
 
-class Emulator:
+class SimLoop:
+    """The lifecycle an :class:`Emulator` and a fleet of them share.
+
+    ``await start()`` opens the endpoints (:meth:`_open`; on failure everything opened is
+    closed again by :meth:`_close` and the error raised) and runs :meth:`_tick` every
+    ``1 / tick_hz`` wall seconds on the running loop; ``await stop()`` (or ``async with``)
+    ends the loop and closes every endpoint; :meth:`check` re-raises what ended the loop.
+    """
+
+    _task: asyncio.Task | None = None
+    loop_name = "emulator"  # the asyncio task's name
+
+    @property
+    def tick_hz(self) -> float:
+        raise NotImplementedError
+
+    async def _open(self) -> None:
+        raise NotImplementedError
+
+    def _close(self) -> None:
+        raise NotImplementedError
+
+    def _tick(self, now: float, wall_dt: float) -> None:
+        """One turn of the loop at ``now`` (time.monotonic()), ``wall_dt`` after the last."""
+        raise NotImplementedError
+
+    async def start(self) -> None:
+        """Open every endpoint (EndpointError if one cannot be opened) and start the loop."""
+        if self._task is not None:
+            return
+        try:
+            await self._open()
+        except BaseException:
+            self._close()
+            raise
+        self._task = asyncio.get_running_loop().create_task(self._run(), name=self.loop_name)
+
+    async def stop(self) -> None:
+        """Stop the loop and close every endpoint (a crash of the loop is :meth:`check`'s
+        to report, not stop's)."""
+        task, self._task = self._task, None
+        try:
+            if task is not None:
+                task.cancel()
+                try:
+                    await task
+                except (asyncio.CancelledError, Exception):
+                    pass
+        finally:
+            self._close()
+
+    async def __aenter__(self) -> Self:
+        await self.start()
+        return self
+
+    async def __aexit__(self, *exc) -> None:
+        await self.stop()
+
+    @property
+    def running(self) -> bool:
+        return self._task is not None and not self._task.done()
+
+    def check(self) -> None:
+        """Re-raise the exception that ended the simulation loop, if one did (a bug)."""
+        task = self._task
+        if task is not None and task.done() and not task.cancelled():
+            task.result()
+
+    async def _run(self) -> None:
+        period = 1.0 / self.tick_hz
+        last = time.monotonic()
+        while True:
+            await asyncio.sleep(period)
+            now = time.monotonic()
+            self._tick(now, now - last)
+            last = now
+
+
+class Emulator(SimLoop):
     """One vehicle speaking MAVLink 2 on one or more UDP endpoints.
 
     Parameters
@@ -114,62 +198,45 @@ class Emulator:
                                   autopilot=cfg.autopilot)
         self.endpoints: list[UdpEndpoint] = []
         self._texts: list[tuple[int, str]] = []
-        self._task: asyncio.Task | None = None
         self._last_gcs: float | None = None
         self._failsafe_sent = False
         self._sim_debt = 0.0
 
-    # -- lifecycle -------------------------------------------------------------------
-    async def start(self) -> None:
-        """Open every endpoint (EndpointError if one cannot be opened) and start flying."""
-        if self._task is not None:
-            return
-        rngs = self._rng.spawn(len(self.urls))
-        cfg = self.config
-        try:
-            for i, (url, rng) in enumerate(zip(self.urls, rngs, strict=True)):
-                ep = UdpEndpoint(url, sysid=cfg.sysid, compid=cfg.compid,
-                                 on_message=self._on_message, signing_key=cfg.signing_key,
-                                 link_id=i, drop=cfg.drop, duplicate=cfg.duplicate,
-                                 reorder=cfg.reorder, rng=rng, max_peers=cfg.max_peers,
-                                 hint=self.telemetry.heartbeat)
-                await ep.open()
-                self.endpoints.append(ep)
-        except BaseException:
-            self._close_endpoints()
-            raise
-        self._task = asyncio.get_running_loop().create_task(self._run(), name="emulator")
-
-    async def stop(self) -> None:
-        """Stop the loop and close every endpoint (a crash of the loop is :meth:`check`'s
-        to report, not stop's)."""
-        task, self._task = self._task, None
-        try:
-            if task is not None:
-                task.cancel()
-                try:
-                    await task
-                except (asyncio.CancelledError, Exception):
-                    pass
-        finally:
-            self._close_endpoints()
-
-    async def __aenter__(self) -> Emulator:
-        await self.start()
-        return self
-
-    async def __aexit__(self, *exc) -> None:
-        await self.stop()
-
+    # -- lifecycle (SimLoop) -----------------------------------------------------------
     @property
-    def running(self) -> bool:
-        return self._task is not None and not self._task.done()
+    def tick_hz(self) -> float:
+        return self.config.tick_hz
 
-    def check(self) -> None:
-        """Re-raise the exception that ended the simulation loop, if one did (a bug)."""
-        task = self._task
-        if task is not None and task.done() and not task.cancelled():
-            task.result()
+    async def _open(self) -> None:
+        """Open every endpoint (EndpointError if one cannot be opened)."""
+        for i, (url, rng) in enumerate(zip(self.urls, self._rng.spawn(len(self.urls)), strict=True)):
+            ep = UdpEndpoint(url, **self.endpoint_options(link_id=i, rng=rng))
+            await ep.open()
+            self.attach(ep)
+
+    def _close(self) -> None:
+        self.close_endpoints()
+
+    # -- what a loop that holds several vehicles needs (sitl.emulator.fleet) -------------
+    def endpoint_options(self, *, link_id: int, rng: np.random.Generator,
+                         max_peers: int | None = None) -> dict[str, Any]:
+        """Keyword arguments of an endpoint that carries this vehicle: its ids, signing,
+        lossy shim (drawing from ``rng``), message handler and heartbeat hint."""
+        cfg = self.config
+        return dict(sysid=cfg.sysid, compid=cfg.compid, on_message=self.handle_message,
+                    signing_key=cfg.signing_key, link_id=link_id, drop=cfg.drop, duplicate=cfg.duplicate,
+                    reorder=cfg.reorder, rng=rng, max_peers=cfg.max_peers if max_peers is None else max_peers,
+                    hint=self.telemetry.heartbeat)
+
+    def attach(self, endpoint: UdpEndpoint) -> None:
+        """Carry this vehicle's traffic on an open ``endpoint`` too (closed by ``stop``)."""
+        self.endpoints.append(endpoint)
+
+    def close_endpoints(self) -> None:
+        """Close and forget every endpoint (what ``stop`` does after the loop)."""
+        for ep in self.endpoints:
+            ep.close()
+        self.endpoints.clear()
 
     @property
     def addresses(self) -> list[tuple[str, int]]:
@@ -193,30 +260,31 @@ class Emulator:
             violations=self.world.violations if self.world else 0,
             world_s=self.world.t if self.world else 0.0)
 
-    def _close_endpoints(self) -> None:
-        for ep in self.endpoints:
-            ep.close()
-        self.endpoints.clear()
-
     # -- the loop --------------------------------------------------------------------
-    async def _run(self) -> None:
-        period = 1.0 / self.config.tick_hz
-        last = time.monotonic()
-        while True:
-            await asyncio.sleep(period)
-            now = time.monotonic()
-            self._tick(now, now - last)
-            last = now
-
     def _tick(self, now: float, wall_dt: float) -> None:
+        """One turn of the loop: the simulation steps ``wall_dt`` of wall time asks for,
+        then :meth:`service`."""
         # fixed steps; a stalled loop (suspended process) does not replay the lost time
         self._sim_debt += min(wall_dt, 0.5) * self.config.speedup
-        v, world = self.vehicle, self.world
         while self._sim_debt >= SIM_STEP_S:
-            v.step(SIM_STEP_S)
-            if world is not None:
-                world.step(SIM_STEP_S, v.pos, armed=v.armed, height_m=v.height_m)
+            self.step_sim(SIM_STEP_S)
             self._sim_debt -= SIM_STEP_S
+        self.service(now)
+
+    def step_sim(self, dt: float, *, world_s: float | None = None) -> None:
+        """One simulation step of the vehicle, then of its world. ``world_s``: the clock
+        of a world shared with other vehicles (a fleet's), which this vehicle's world
+        takes before the step; None: the world keeps its own (from this vehicle's arming)."""
+        v, world = self.vehicle, self.world
+        v.step(dt)
+        if world is not None:
+            if world_s is not None:
+                world.t, world.started = world_s, True
+            world.step(dt, v.pos, armed=v.armed, height_m=v.height_m)
+
+    def service(self, now: float) -> None:
+        """Everything of a tick but the simulation: the link-loss failsafe, mission
+        protocol timers, endpoints, events, telemetry and the world's publications."""
         self._check_gcs(now)
         self._dispatch(self.missions.poll(now))
         for ep in self.endpoints:
@@ -224,8 +292,8 @@ class Emulator:
         self._send_events()
         for msg_id in self.scheduler.due(now):
             self._broadcast(self.telemetry.build(msg_id))
-        if world is not None:
-            for msg in world.due(now):
+        if self.world is not None:
+            for msg in self.world.due(now):
                 self._broadcast(msg)
 
     def _check_gcs(self, now: float) -> None:
@@ -261,7 +329,8 @@ class Emulator:
                            x=round(lat, 7), y=round(lon, 7), z=alt)
 
     # -- messages in -----------------------------------------------------------------
-    def _on_message(self, ep: UdpEndpoint, msg: mav.MAVLink_message) -> None:
+    def handle_message(self, ep: UdpEndpoint, msg: mav.MAVLink_message) -> None:
+        """A message that arrived on endpoint ``ep`` (replies go back on it)."""
         src = (msg.get_srcSystem(), msg.get_srcComponent())
         kind = msg.get_type()
         now = time.monotonic()
@@ -300,38 +369,40 @@ class Emulator:
             ep.send(msg)
 
 
-class EmulatorThread:
-    """An :class:`Emulator` on its own event loop in a daemon thread.
+class LoopThread:
+    """A :class:`SimLoop` on its own event loop in a daemon thread.
 
     ``start()`` returns once every endpoint is open (re-raising EndpointError in the caller);
     ``stop()`` closes the sockets, ends the loop and joins the thread.
     """
 
-    def __init__(self, config: EmulatorConfig | None = None,
-                 endpoints: Sequence[str] = ("udpout:127.0.0.1:14550",), *,
-                 rng: np.random.Generator | None = None, scenario: Scenario | None = None,
-                 model: FlightModel | None = None) -> None:
-        self.emulator = Emulator(config, endpoints, rng=rng, scenario=scenario, model=model)
+    start_timeout_s = 5.0
+
+    def __init__(self, sim: Any, *, name: str) -> None:
+        self.sim = sim
+        self._name = name
         self._loop: asyncio.AbstractEventLoop | None = None
         self._thread: threading.Thread | None = None
         self._ready = threading.Event()
         self._error: BaseException | None = None
         self._stop: asyncio.Event | None = None
 
-    def start(self, timeout_s: float = 5.0) -> EmulatorThread:
+    def start(self, timeout_s: float | None = None) -> Self:
+        timeout_s = self.start_timeout_s if timeout_s is None else timeout_s
         if self._thread is not None:
             return self
-        self._thread = threading.Thread(target=self._main, name="uavplan-emulator", daemon=True)
+        self._thread = threading.Thread(target=self._main, name=self._name, daemon=True)
         self._thread.start()
         if not self._ready.wait(timeout_s):
-            raise TimeoutError("emulator did not start")
+            raise TimeoutError(f"{self._name} did not start")
         if self._error is not None:
             self._thread.join(timeout_s)
             self._thread = None
             raise self._error
         return self
 
-    def stop(self, timeout_s: float = 5.0) -> None:
+    def stop(self, timeout_s: float | None = None) -> None:
+        timeout_s = self.start_timeout_s if timeout_s is None else timeout_s
         thread, loop = self._thread, self._loop
         if thread is None:
             return
@@ -340,7 +411,7 @@ class EmulatorThread:
         thread.join(timeout_s)
         self._thread = None
 
-    def __enter__(self) -> EmulatorThread:
+    def __enter__(self) -> Self:
         return self.start()
 
     def __exit__(self, *exc) -> None:
@@ -348,13 +419,13 @@ class EmulatorThread:
 
     @property
     def addresses(self) -> list[tuple[str, int]]:
-        return self.emulator.addresses
+        return self.sim.addresses
 
-    def status(self) -> EmulatorStatus:
-        return self.emulator.status()
+    def status(self) -> Any:
+        return self.sim.status()
 
     def call(self, fn, *args):
-        """Run ``fn(*args)`` on the emulator's loop and return its result (thread-safe)."""
+        """Run ``fn(*args)`` on the loop and return its result (thread-safe)."""
         assert self._loop is not None
 
         async def run():
@@ -369,7 +440,7 @@ class EmulatorThread:
         self._loop = asyncio.get_running_loop()
         self._stop = asyncio.Event()
         try:
-            await self.emulator.start()
+            await self.sim.start()
         except BaseException as e:  # handed to start() in the caller's thread
             self._error = e
             self._ready.set()
@@ -378,4 +449,18 @@ class EmulatorThread:
         try:
             await self._stop.wait()
         finally:
-            await self.emulator.stop()
+            await self.sim.stop()
+
+
+class EmulatorThread(LoopThread):
+    """An :class:`Emulator` on its own event loop in a daemon thread (:class:`LoopThread`)."""
+
+    def __init__(self, config: EmulatorConfig | None = None,
+                 endpoints: Sequence[str] = ("udpout:127.0.0.1:14550",), *,
+                 rng: np.random.Generator | None = None, scenario: Scenario | None = None,
+                 model: FlightModel | None = None) -> None:
+        self.emulator = Emulator(config, endpoints, rng=rng, scenario=scenario, model=model)
+        super().__init__(self.emulator, name="uavplan-emulator")
+
+    def status(self) -> EmulatorStatus:
+        return self.emulator.status()

@@ -17,15 +17,24 @@ failsafes, and runs them on **one** loop and clock:
   ``separation_m`` (:data:`planners.fleet.MIN_SEPARATION_M`) while at least one of
   them is in the air, counted once per entry, as the world counts collisions.
 
-Every vehicle keeps its own :class:`~sitl.emulator.world.World` of the scenario (the
-same obstacles and zones; the world's clock starts when that vehicle first arms).
+**One world clock.** All vehicles run on one simulated time: every simulation step
+advances every vehicle by the same :data:`~sitl.emulator.emulator.SIM_STEP_S`, and the
+world's clock (``world_s``: moving obstacles, timed zones) is the fleet's, started when
+the *first* vehicle arms. Each vehicle judges its own collisions in a
+:class:`~sitl.emulator.world.World` of the scenario (the same obstacles and zones), set
+to that clock before every step, so a vehicle launched later meets a moving obstacle
+where the earlier ones see it, not where it was when they armed.
+
+The vehicles are plain :class:`~sitl.emulator.emulator.Emulator` objects that never run
+a loop of their own: the fleet (a :class:`~sitl.emulator.emulator.SimLoop`) opens their
+endpoints with :meth:`~sitl.emulator.emulator.Emulator.endpoint_options` and
+``attach``, steps them with ``step_sim`` and services their links with ``service``.
 """
 
 from __future__ import annotations
 
 import asyncio
 import math
-import threading
 import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, replace
@@ -36,7 +45,7 @@ import numpy as np
 from planners.fleet import MIN_SEPARATION_M
 from planners.scenario import Scenario
 from sitl.emulator.config import EmulatorConfig
-from sitl.emulator.emulator import SIM_STEP_S, Emulator, EmulatorStatus
+from sitl.emulator.emulator import SIM_STEP_S, Emulator, EmulatorStatus, LoopThread, SimLoop
 from sitl.emulator.endpoint import EndpointError, EndpointUrl, UdpEndpoint
 
 #: Wall-clock seconds of simulation one tick may take: a fleet whose steps cost more than
@@ -97,23 +106,6 @@ class _MemberEndpoint(UdpEndpoint):
         self.transport = None
 
 
-class _Member(Emulator):
-    """A vehicle of the fleet: no loop of its own; the fleet steps and services it."""
-
-    def attach(self, endpoint: UdpEndpoint) -> None:
-        self.endpoints.append(endpoint)
-
-    def service(self, now: float) -> None:
-        """Everything of a tick but the simulation step (link, mission timers, telemetry)."""
-        self._tick(now, 0.0)
-
-    def step_sim(self, dt: float) -> None:
-        v = self.vehicle
-        v.step(dt)
-        if self.world is not None:
-            self.world.step(dt, v.pos, armed=v.armed, height_m=v.height_m)
-
-
 @dataclass(frozen=True)
 class FleetStatus:
     vehicles: tuple[EmulatorStatus, ...]
@@ -122,6 +114,7 @@ class FleetStatus:
     separation_losses: int
     least_separation_m: float  # least distance seen with a vehicle in the air
     addresses: tuple[str, ...]
+    world_s: float = 0.0  # the fleet's world clock: simulated seconds since the first vehicle armed
 
     @property
     def collisions(self) -> int:
@@ -154,10 +147,13 @@ def own_port_url(url: EndpointUrl, index: int) -> str:
     return f"udp{url.mode}:{url.host}:{url.port + index}"
 
 
-class FleetEmulator:
-    """N vehicles on one loop (module docstring); ``start``/``stop``/``status``/``check``
-    like :class:`~sitl.emulator.emulator.Emulator`, so :func:`sitl.emulator.serve.serve`
+class FleetEmulator(SimLoop):
+    """N vehicles on one loop and one clock (module docstring); ``start``/``stop``/
+    ``status``/``check`` are :class:`~sitl.emulator.emulator.SimLoop`'s, as the
+    :class:`~sitl.emulator.emulator.Emulator`'s, so :func:`sitl.emulator.serve.serve`
     runs either."""
+
+    loop_name = "fleet-emulator"
 
     def __init__(self, configs: Sequence[EmulatorConfig], endpoint: str = "udpout:127.0.0.1:14550", *,
                  port_per_vehicle: bool = False, rng: np.random.Generator | None = None,
@@ -177,22 +173,27 @@ class FleetEmulator:
         rng = rng if rng is not None else np.random.default_rng(0)
         self._rngs = rng.spawn(len(configs))
         self.vehicles = [
-            _Member(c, [own_port_url(self.url, i + 1) if port_per_vehicle else str(self.url)], rng=r,
-                    scenario=scenario)
+            Emulator(c, [own_port_url(self.url, i + 1) if port_per_vehicle else str(self.url)], rng=r,
+                     scenario=scenario)
             for i, (c, r) in enumerate(zip(configs, self._rngs, strict=True))]
         self.hub = _Hub(self.url)
         self.separation_losses = 0
         self.least_separation_m = math.inf
         self.fell_behind = 0  # ticks whose simulation was cut short (see TICK_BUDGET_S)
         self._pairs = np.triu_indices(len(configs), 1)
-        self._close = np.zeros(len(self._pairs[0]), dtype=bool)
-        self._task: asyncio.Task | None = None
+        self._closing = np.zeros(len(self._pairs[0]), dtype=bool)
         self._sim_debt = 0.0
+        self.world_s = 0.0  # the one world clock (module docstring)
+        self.world_started = False
         #: ground stations the shared endpoint answers: a vehicle's own limit, plus one per
         #: vehicle (a ground station may talk to each vehicle over a connection of its own)
         self.max_peers = max(c.max_peers for c in configs) + len(configs)
         self.speedup = max(c.speedup for c in configs)
-        self.tick_hz = max(c.tick_hz for c in configs)
+        self._tick_hz = max(c.tick_hz for c in configs)
+
+    @property
+    def tick_hz(self) -> float:
+        return self._tick_hz
 
     @property
     def sysids(self) -> tuple[int, ...]:
@@ -204,62 +205,23 @@ class FleetEmulator:
                 return v
         raise KeyError(sysid)
 
-    # -- lifecycle -------------------------------------------------------------------
-    async def start(self) -> None:
-        if self._task is not None:
-            return
-        try:
-            await self.hub.open()
-            for i, v in enumerate(self.vehicles):
-                cfg = v.config
-                r_shared, r_own = v._rng.spawn(2)
-                ep = _MemberEndpoint(self.hub, sysid=cfg.sysid, compid=cfg.compid, on_message=v._on_message,
-                                     signing_key=cfg.signing_key, link_id=0, drop=cfg.drop, duplicate=cfg.duplicate,
-                                     reorder=cfg.reorder, rng=r_shared, max_peers=self.max_peers,
-                                     hint=v.telemetry.heartbeat)
-                await ep.open()
-                v.attach(ep)
-                if self.port_per_vehicle:
-                    own = UdpEndpoint(EndpointUrl.parse(own_port_url(self.url, i + 1)), sysid=cfg.sysid,
-                                      compid=cfg.compid, on_message=v._on_message, signing_key=cfg.signing_key,
-                                      link_id=1, drop=cfg.drop, duplicate=cfg.duplicate, reorder=cfg.reorder,
-                                      rng=r_own, max_peers=cfg.max_peers, hint=v.telemetry.heartbeat)
-                    await own.open()
-                    v.attach(own)
-        except BaseException:
-            self._close_all()
-            raise
-        self._task = asyncio.get_running_loop().create_task(self._run(), name="fleet-emulator")
+    # -- lifecycle (SimLoop) -----------------------------------------------------------
+    async def _open(self) -> None:
+        await self.hub.open()
+        for i, (v, rng) in enumerate(zip(self.vehicles, self._rngs, strict=True)):
+            r_shared, r_own = rng.spawn(2)
+            ep = _MemberEndpoint(self.hub, **v.endpoint_options(link_id=0, rng=r_shared, max_peers=self.max_peers))
+            await ep.open()
+            v.attach(ep)
+            if self.port_per_vehicle:
+                own = UdpEndpoint(EndpointUrl.parse(own_port_url(self.url, i + 1)),
+                                  **v.endpoint_options(link_id=1, rng=r_own))
+                await own.open()
+                v.attach(own)
 
-    async def stop(self) -> None:
-        task, self._task = self._task, None
-        try:
-            if task is not None:
-                task.cancel()
-                try:
-                    await task
-                except (asyncio.CancelledError, Exception):
-                    pass
-        finally:
-            self._close_all()
-
-    async def __aenter__(self) -> FleetEmulator:
-        await self.start()
-        return self
-
-    async def __aexit__(self, *exc) -> None:
-        await self.stop()
-
-    def check(self) -> None:
-        task = self._task
-        if task is not None and task.done() and not task.cancelled():
-            task.result()
-
-    def _close_all(self) -> None:
+    def _close(self) -> None:
         for v in self.vehicles:
-            for ep in v.endpoints:
-                ep.close()
-            v.endpoints.clear()
+            v.close_endpoints()
         self.hub.close()
 
     @property
@@ -277,25 +239,14 @@ class FleetEmulator:
         addrs = [f"udp{self.url.mode}:{h}:{p}" for h, p in self.addresses]
         return FleetStatus(vehicles=sts, sysids=self.sysids, separation_m=self.separation_m,
                            separation_losses=self.separation_losses, least_separation_m=self.least_separation_m,
-                           addresses=tuple(addrs))
+                           addresses=tuple(addrs), world_s=self.world_s)
 
     # -- the loop --------------------------------------------------------------------
-    async def _run(self) -> None:
-        period = 1.0 / self.tick_hz
-        last = time.monotonic()
-        while True:
-            await asyncio.sleep(period)
-            now = time.monotonic()
-            self._tick(now, now - last)
-            last = now
-
     def _tick(self, now: float, wall_dt: float, budget_s: float = TICK_BUDGET_S) -> None:
         self._sim_debt += min(wall_dt, 0.5) * self.speedup
         t_end = time.perf_counter() + budget_s
         while self._sim_debt >= SIM_STEP_S:
-            for v in self.vehicles:
-                v.step_sim(SIM_STEP_S)
-            self._measure()
+            self.step(SIM_STEP_S)
             self._sim_debt -= SIM_STEP_S
             if time.perf_counter() > t_end:  # the CPU cannot keep the speed-up: fall behind
                 self._sim_debt = 0.0
@@ -303,6 +254,18 @@ class FleetEmulator:
                 break
         for v in self.vehicles:
             v.service(now)
+
+    def step(self, dt: float = SIM_STEP_S) -> None:
+        """One step of the fleet on its one clock: every vehicle (and its world, at the
+        fleet's world time) by ``dt``, then the separation count. No link servicing."""
+        if not self.world_started and any(v.vehicle.armed for v in self.vehicles):
+            self.world_started = True
+        world_s = self.world_s if self.world_started else None
+        for v in self.vehicles:
+            v.step_sim(dt, world_s=world_s)
+        if self.world_started:
+            self.world_s += dt
+        self._measure()
 
     def _measure(self) -> None:
         """Count entries below the separation (pairs with a vehicle in the air)."""
@@ -314,13 +277,13 @@ class FleetEmulator:
         flying = np.array([v.vehicle.armed and not v.vehicle.on_ground for v in self.vehicles])
         pair = flying[iu] | flying[ju]
         if not pair.any():
-            self._close[:] = False
+            self._closing[:] = False
             return
         d = np.sqrt(((pos[iu] - pos[ju]) ** 2).sum(axis=1))
         self.least_separation_m = min(self.least_separation_m, float(d[pair].min()))
         close = pair & (d < self.separation_m)
-        self.separation_losses += int((close & ~self._close).sum())
-        self._close = close
+        self.separation_losses += int((close & ~self._closing).sum())
+        self._closing = close
 
 
 @dataclass(frozen=True)
@@ -356,10 +319,9 @@ def fly_offline(fe: FleetEmulator, missions: Mapping[int, Sequence[Any]], launch
                 v.vehicle.arm()
                 v.vehicle.start_mission(0)
                 started.add(sid)
+        fe.step(SIM_STEP_S)
         for v in fe.vehicles:
-            v.step_sim(SIM_STEP_S)
             v.vehicle.events.clear()
-        fe._measure()
         t += SIM_STEP_S
         for v in fe.vehicles:
             sid = v.config.sysid
@@ -389,62 +351,18 @@ def fleet_emulator(base: EmulatorConfig, urls: Sequence[str], *, vehicles: int =
     return FleetEmulator(cfgs, urls[0], port_per_vehicle=port_per_vehicle, rng=rng, scenario=scenario)
 
 
-class FleetEmulatorThread:
-    """A :class:`FleetEmulator` on its own event loop in a daemon thread (tests, benchmarks)."""
+class FleetEmulatorThread(LoopThread):
+    """A :class:`FleetEmulator` on its own event loop in a daemon thread (tests, benchmarks):
+    :class:`~sitl.emulator.emulator.LoopThread`."""
+
+    start_timeout_s = 10.0
 
     def __init__(self, fleet: FleetEmulator) -> None:
         self.fleet = fleet
-        self._loop: asyncio.AbstractEventLoop | None = None
-        self._thread: threading.Thread | None = None
-        self._ready = threading.Event()
-        self._error: BaseException | None = None
-        self._stop: asyncio.Event | None = None
-
-    def start(self, timeout_s: float = 10.0) -> FleetEmulatorThread:
-        self._thread = threading.Thread(target=lambda: asyncio.run(self._serve()), name="uavplan-fleet",
-                                        daemon=True)
-        self._thread.start()
-        if not self._ready.wait(timeout_s):
-            raise TimeoutError("fleet emulator did not start")
-        if self._error is not None:
-            raise self._error
-        return self
-
-    def stop(self, timeout_s: float = 10.0) -> None:
-        if self._thread is None:
-            return
-        if self._loop is not None and self._stop is not None and self._loop.is_running():
-            self._loop.call_soon_threadsafe(self._stop.set)
-        self._thread.join(timeout_s)
-        self._thread = None
-
-    def __enter__(self) -> FleetEmulatorThread:
-        return self.start()
-
-    def __exit__(self, *exc) -> None:
-        self.stop()
+        super().__init__(fleet, name="uavplan-fleet")
 
     def status(self) -> FleetStatus:
         return self.fleet.status()
-
-    @property
-    def addresses(self) -> list[tuple[str, int]]:
-        return self.fleet.addresses
-
-    async def _serve(self) -> None:
-        self._loop = asyncio.get_running_loop()
-        self._stop = asyncio.Event()
-        try:
-            await self.fleet.start()
-        except BaseException as e:
-            self._error = e
-            self._ready.set()
-            return
-        self._ready.set()
-        try:
-            await self._stop.wait()
-        finally:
-            await self.fleet.stop()
 
 
 __all__ = ["FleetEmulator", "FleetEmulatorThread", "FleetStatus", "OfflineFlight", "fly_offline", "fleet_configs", "fleet_emulator", "own_port_url"]

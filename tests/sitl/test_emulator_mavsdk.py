@@ -11,6 +11,8 @@ import asyncio
 import importlib.metadata
 import math
 import socket
+import sys
+from pathlib import Path
 
 import pytest
 import pytest_asyncio
@@ -18,19 +20,15 @@ import pytest_asyncio
 mavsdk = pytest.importorskip("mavsdk")
 if importlib.metadata.version("mavsdk") != "3.10.2":  # pinned in pyproject's test extra
     pytest.skip("tested against mavsdk 3.10.2", allow_module_level=True)
-from mavsdk import System  # noqa: E402
 from mavsdk.mission_raw import MissionItem as RawItem  # noqa: E402
 from mavsdk.telemetry import FlightMode as SdkMode  # noqa: E402
 
 from sitl.emulator import DEFAULT_HOME, EmulatorConfig, EmulatorThread  # noqa: E402
 
+sys.path.insert(0, str(Path(__file__).parent))
+from _clients import free_port, mavsdk_system  # noqa: E402
+
 pytestmark = pytest.mark.asyncio(loop_scope="module")
-
-
-def free_port(kind: int) -> int:
-    with socket.socket(socket.AF_INET, kind) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def mission(n: int) -> list[RawItem]:
@@ -63,13 +61,7 @@ def emulator(request):
 @pytest_asyncio.fixture(scope="module", loop_scope="module")
 async def drone(emulator):
     _, port = emulator
-    system = System(port=free_port(socket.SOCK_STREAM))
-    await system.connect(system_address=f"udpin://127.0.0.1:{port}")
-    async def connected():
-        async for state in system.core.connection_state():
-            if state.is_connected:
-                return
-    await asyncio.wait_for(connected(), 15)
+    system = await mavsdk_system(port, timeout_s=15)
     yield system
     process = system._server_process
     system._stop_mavsdk_server()

@@ -5,8 +5,8 @@ from __future__ import annotations
 
 import asyncio
 import math
-import socket
-import time
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -16,6 +16,9 @@ from missions.fleetfile import FleetSpec, dumps
 from planners.fleet import FleetVehicle
 from sitl.emulator.config import config_for_scenario
 from sitl.emulator.fleet import FleetEmulator, FleetEmulatorThread, fleet_configs
+
+sys.path.insert(0, str(Path(__file__).parent))
+from _clients import free_port, mavsdk_system, wait_for  # noqa: E402
 
 SPEEDUP = 8.0
 
@@ -30,22 +33,6 @@ obstacles = [
                  for x in range(30, 180, 10) for y in (84, 116)) + "\n]\n"
 SWAP = (FleetVehicle(name="a", sysid=1, start=(10, 100, 10), goal=(190, 100, 10)),
         FleetVehicle(name="b", sysid=2, start=(190, 100, 10), goal=(10, 100, 10)))
-
-
-def free_port(kind: int = socket.SOCK_DGRAM) -> int:
-    with socket.socket(socket.AF_INET, kind) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-def wait_for(cond, timeout_s: float, what: str):
-    t_end = time.monotonic() + timeout_s
-    while time.monotonic() < t_end:
-        v = cond()
-        if v:
-            return v
-        time.sleep(0.05)
-    raise AssertionError(f"timed out after {timeout_s} s waiting for {what}")
 
 
 @pytest.fixture(scope="module")
@@ -107,9 +94,7 @@ def test_separation_losses_are_counted():
 
     def steps(n: int) -> None:  # the fleet's lockstep without the link's servicing
         for _ in range(n):
-            for v in fe.vehicles:
-                v.step_sim(0.02)
-            fe._measure()
+            fe.step(0.02)
 
     steps(400)
     assert fe.vehicles[0].vehicle.height_m > 5
@@ -120,10 +105,35 @@ def test_separation_losses_are_counted():
     assert fe.least_separation_m < 5.0
 
 
+def test_one_world_clock_for_every_vehicle():
+    """The fleet's world clock starts with the first vehicle armed and every vehicle's
+    world runs on it: a vehicle armed later sees the same world time as the first."""
+    from groundstation.pipeline.opening import load_scenario
+
+    sc = load_scenario("env3")
+    base = config_for_scenario(sc, speedup=1.0)
+    fe = FleetEmulator(fleet_configs(base, 2, spacing_m=20.0), "udpin:127.0.0.1:0", scenario=sc)
+    for _ in range(10):
+        fe.step(0.02)
+    assert fe.world_s == 0.0 and not fe.world_started  # nobody armed: the world stands
+    first, second = fe.vehicles
+    first.vehicle.arm()
+    for _ in range(100):
+        fe.step(0.02)
+    second.vehicle.arm()
+    for _ in range(50):
+        fe.step(0.02)
+    assert fe.world_s == pytest.approx(3.0)
+    st = fe.status()
+    assert st.world_s == pytest.approx(3.0)
+    # without the shared clock the second vehicle's world would read 1.0 s (from its arming)
+    assert [s.world_s for s in st.vehicles] == pytest.approx([3.0, 3.0])
+    assert first.vehicle.t == second.vehicle.t  # one simulated time for the vehicles too
+
+
 @pytest.mark.slow  # mavsdk_server and a flight
 def test_mavsdk_uploads_to_sysid_2_while_sysid_1_flies(corridor_plan):
     mavsdk = pytest.importorskip("mavsdk")
-    from mavsdk import System
     from mavsdk.mission_raw import MissionItem as RawItem
 
     from groundstation.pipeline.build import build_mission
@@ -148,14 +158,7 @@ def test_mavsdk_uploads_to_sysid_2_while_sysid_1_flies(corridor_plan):
                 await v1.action.arm()
                 await v1.action.start_mission(0, len(items) - 1)
                 await asyncio.to_thread(wait_for, lambda: one.vehicle.height_m > 3, 30, "sysid 1 in the air")
-                system = System(port=free_port(socket.SOCK_STREAM))
-                await system.connect(system_address=f"udpin://127.0.0.1:{shared + 2}")
-
-                async def connected():
-                    async for state in system.core.connection_state():
-                        if state.is_connected:
-                            return
-                await asyncio.wait_for(connected(), 30)
+                system = await mavsdk_system(shared + 2, timeout_s=30)
                 lat, lon = int(round(sc.home.lat * 1e7)), int(round(sc.home.lon * 1e7))
                 mine = [RawItem(0, 6, 22, 1, 1, 0.0, 0.0, 0.0, math.nan, lat, lon, 12.0, 0)] + [
                     RawItem(i, 6, 16, 0, 1, 0.0, 2.0, 0.0, math.nan, lat + 50 * i, lon, 12.0, 0) for i in range(1, 6)]
