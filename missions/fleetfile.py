@@ -14,6 +14,24 @@ A **fleet file** lists the vehicles of one scenario::
     launch_s = 0                 # optional: earliest launch, seconds after the fleet's start
     limits = { cruise_speed_mps = 5 }   # optional: planners.scenario.VehicleLimits fields
 
+A **scenario file** may carry its fleet instead, in a ``fleet`` table of the same schema
+(everything but ``scenario``: the fleet is for the scenario it is in)::
+
+    name = "crossing"
+    kind = "obstacles"
+    ...
+    [fleet]
+    strategy = "layers"
+
+    [[fleet.vehicle]]
+    start = [50, 100, 1]
+    goal = [950, 900, 1]
+
+``uavplan plan crossing.toml --fleet crossing.toml`` (or ``sitl --fleet crossing.toml``)
+reads it; the scenario loader checks the table with the scenario (a bad one is a
+scenario error, keys named ``fleet.vehicle[0].start``). Positions are local ENU metres,
+so a ``frame = "wgs84"`` scenario takes its fleet from a fleet file.
+
 A **fleet plan** (``uavplan plan SCENARIO --fleet FLEET --out FLEETPLAN.json``) holds,
 per vehicle, its path, its launch time and the timing of its path (the time it passes
 each waypoint and its flight time, from launch), the layer and delay that deconflicted
@@ -65,28 +83,48 @@ _VEHICLE = {"name", "sysid", "start", "goal", "launch_s", "limits"}
 
 
 def loads(text: str, *, source: str = "") -> FleetSpec:
-    """Parse a fleet file (TOML)."""
+    """Parse a fleet file (TOML), or the ``fleet`` table of a scenario file."""
+    from missions import limits
+
     ctx = _Ctx(source)
     try:
+        limits.check_nesting(text, "TOML", toml=True)
         d = tomllib.loads(text)
+    except limits.LimitError as e:
+        raise FleetFileError(str(ctx.err("", str(e)))) from None
     except tomllib.TOMLDecodeError as e:
         raise FleetFileError(f"{source + ': ' if source else ''}not valid TOML: {e}") from None
     try:
+        if "fleet" in d or "bounds" in d:  # a scenario file
+            return scenario_fleet(ctx, d)
         return _spec(ctx, d)
     except ScenarioError as e:
         raise FleetFileError(str(e)) from None
 
 
-def _spec(ctx: _Ctx, d: Mapping[str, Any]) -> FleetSpec:
-    ctx.keys(d, "", _TOP, {"vehicle"})
-    rows = ctx.items(d["vehicle"], "vehicle")
+def scenario_fleet(ctx: _Ctx, d: Mapping[str, Any]) -> FleetSpec:
+    """The fleet of a scenario document's ``fleet`` table (ScenarioError naming the key)."""
+    if "fleet" not in d:
+        raise ctx.err("fleet", "missing: this is a scenario file without a fleet table ([fleet] with "
+                               "[[fleet.vehicle]] entries)")
+    if d.get("frame", "local") == "wgs84":
+        raise ctx.err("fleet", "not supported in a wgs84 scenario (fleet positions are local metres): "
+                               "use a fleet file")
+    t = ctx.table(d["fleet"], "fleet")
+    return _spec(ctx, t, prefix="fleet.", top=_TOP - {"scenario"})
+
+
+def _spec(ctx: _Ctx, d: Mapping[str, Any], *, prefix: str = "", top: set[str] = _TOP) -> FleetSpec:
+    ctx.keys(d, prefix.rstrip("."), top, {"vehicle"})
+    rows = ctx.items(d["vehicle"], f"{prefix}vehicle")
     if not rows:
-        raise ctx.err("vehicle", "a fleet needs at least one vehicle")
+        raise ctx.err(f"{prefix}vehicle", "a fleet needs at least one vehicle")
     if len(rows) > MAX_VEHICLES:
-        raise ctx.err("vehicle", f"at most {MAX_VEHICLES} vehicles (one MAVLink system id each), got {len(rows)}")
+        raise ctx.err(f"{prefix}vehicle",
+                      f"at most {MAX_VEHICLES} vehicles (one MAVLink system id each), got {len(rows)}")
     vehicles = []
     for i, t in enumerate(rows):
-        key = f"vehicle[{i}]"
+        key = f"{prefix}vehicle[{i}]"
         ctx.keys(t, key, _VEHICLE, {"start", "goal"})
         sysid = t.get("sysid", i + 1)
         if isinstance(sysid, bool) or not isinstance(sysid, int) or not 1 <= sysid <= 255:
@@ -109,12 +147,13 @@ def _spec(ctx: _Ctx, d: Mapping[str, Any]) -> FleetSpec:
         for i, v in enumerate(vehicles):
             val = getattr(v, attr)
             if val in seen:
-                raise ctx.err(f"vehicle[{i}].{attr}", f"{val!r} is also vehicle[{seen[val]}]'s")
+                raise ctx.err(f"{prefix}vehicle[{i}].{attr}", f"{val!r} is also {prefix}vehicle[{seen[val]}]'s")
             seen[val] = i
-    sep = ctx.num(d["min_separation_m"], "min_separation_m", positive=True) if "min_separation_m" in d else None
-    strategy = ctx.string(d["strategy"], "strategy") if "strategy" in d else None
+    sep = (ctx.num(d["min_separation_m"], f"{prefix}min_separation_m", positive=True)
+           if "min_separation_m" in d else None)
+    strategy = ctx.string(d["strategy"], f"{prefix}strategy") if "strategy" in d else None
     if strategy is not None and strategy not in STRATEGIES:
-        raise ctx.err("strategy", f"expected one of {', '.join(STRATEGIES)}, got {strategy!r}")
+        raise ctx.err(f"{prefix}strategy", f"expected one of {', '.join(STRATEGIES)}, got {strategy!r}")
     scenario = ctx.string(d["scenario"], "scenario") if "scenario" in d else ""
     return FleetSpec(vehicles=tuple(vehicles), scenario=scenario, min_separation_m=sep, strategy=strategy)
 
@@ -303,5 +342,5 @@ def launch_points(text: str, *, source: str = "") -> list[tuple[int, tuple[float
     return [(v.sysid, (float(v.start[0]), float(v.start[1]))) for v in spec.vehicles]
 
 
-__all__ = ["FleetFileError", "launch_points", "FleetPlanDoc", "FleetSpec", "PLAN_KIND", "PlannedVehicle", "dumps", "is_fleet_plan",
+__all__ = ["FleetFileError", "launch_points", "scenario_fleet", "FleetPlanDoc", "FleetSpec", "PLAN_KIND", "PlannedVehicle", "dumps", "is_fleet_plan",
            "loads", "plan_dumps", "plan_loads"]

@@ -133,7 +133,7 @@ def _dataclass_from(ctx: _Ctx, cls: type, t: Mapping[str, Any], key: str) -> Any
 # --------------------------------------------------------------------------- parsing
 _TOP = {"name", "kind", "description", "bounds", "start", "goal", "home", "terrain", "obstacles",
         "radars", "moving_obstacles", "timed_zones", "altitude", "cost", "vehicle",
-        "frame", "altitude_reference", "prisms", "no_fly_zones"}
+        "frame", "altitude_reference", "prisms", "no_fly_zones", "fleet"}
 
 
 def scenario_from_dict(d: Mapping[str, Any], *, source: str = "",
@@ -142,6 +142,10 @@ def scenario_from_dict(d: Mapping[str, Any], *, source: str = "",
     ctx = _Ctx(source)
     ctx.table(d, "")
     ctx.keys(d, "", _TOP, {"name", "kind", "bounds", "start", "goal"})
+    if "fleet" in d:  # several vehicles (issue 23): checked here, read by missions.fleetfile
+        from missions.fleetfile import scenario_fleet
+
+        scenario_fleet(ctx, d)
     pre_terrain = None
     frame = d.get("frame", "local")
     if frame == "wgs84":  # lat/lon in, the local document out (missions.wgs84)

@@ -111,3 +111,55 @@ def test_bad_fleet_file_is_one_line(tmp_path):
     r = runner.invoke(app, ["plan", "env1", "--fleet", str(tmp_path / "f.toml")])
     assert isinstance(r.exception, UserError)  # main() prints it as one line, exit 2
     assert str(r.exception) == f"{tmp_path / 'f.toml'}: vehicle[0].start: expected a list of 3 numbers, got [1, 2]"
+
+
+def _in_scenario(fleet_toml: str) -> str:
+    """CROSS as the ``fleet`` table of FIELD (same schema, keys under ``fleet.``)."""
+    body = fleet_toml.replace("[[vehicle]]", "[[fleet.vehicle]]")
+    return FIELD + "\n[fleet]\n" + body
+
+
+def test_a_fleet_table_in_the_scenario_plans_as_the_fleet_file(planned, tmp_path):
+    d, out = planned
+    (tmp_path / "field.toml").write_text(_in_scenario(CROSS))
+    sc = tmp_path / "field.toml"
+    r = runner.invoke(app, ["plan", str(sc), "--fleet", str(sc), "--seed", "2", "--out", str(tmp_path / "p.json")])
+    assert r.exit_code == 0, r.output
+    mine, theirs = (json.loads(p.read_text()) for p in (tmp_path / "p.json", out))
+    assert mine["strategy"] == "delay"  # the table's own setting
+    assert [(v["name"], v["delay_s"], v["waypoints"]) for v in mine["vehicles"]] == \
+        [(v["name"], v["delay_s"], v["waypoints"]) for v in theirs["vehicles"]]
+    # the scenario with its fleet table is still a scenario for everything else
+    r = runner.invoke(app, ["scenario", "check", str(sc)])
+    assert r.exit_code == 0, r.output
+
+
+@pytest.mark.parametrize(("edit", "message"), [
+    (lambda t: t.replace("goal = [100, 190, 10]", "goal = [100, 190]"),
+     "fleet.vehicle[1].goal: expected a list of 3 numbers, got [100, 190]"),
+    (lambda t: t.replace('strategy = "delay"', 'strategy = "fast"'),
+     "fleet.strategy: expected one of layers, delay, earliest, got 'fast'"),
+    (lambda t: t.replace('name = "north"', 'name = "east"'), "fleet.vehicle[1].name: 'east' is also fleet.vehicle[0]'s"),
+    (lambda t: t.replace("[fleet]\n", "[fleet]\nscenario = \"map1\"\n"), "fleet.scenario: unknown key"),
+    (lambda t: t.replace("[[fleet.vehicle]]", "[[fleet.vehicles]]"), "fleet.vehicles: unknown key"),
+])
+def test_a_bad_fleet_table_is_one_line_in_scenario_and_plan(tmp_path, edit, message):
+    sc = tmp_path / "field.toml"
+    sc.write_text(edit(_in_scenario(CROSS)))
+    for args in (["scenario", "check", str(sc)], ["plan", str(sc), "--fleet", str(sc)]):
+        r = runner.invoke(app, args)
+        if isinstance(r.exception, UserError):  # main() prints it as one line, exit 2
+            text = str(r.exception)
+        else:  # the command printed it itself
+            assert r.exit_code == 2, (args, r.output)
+            assert r.output.startswith("error: ") and r.output.count("\n") == 1, (args, r.output)
+            text = r.output[len("error: "):].rstrip("\n")
+        assert "\n" not in text and text.startswith(f"{sc}: {message}"), (args, text)
+
+
+def test_a_scenario_without_a_fleet_table_is_no_fleet(tmp_path):
+    (tmp_path / "field.toml").write_text(FIELD)
+    r = runner.invoke(app, ["plan", "env1", "--fleet", str(tmp_path / "field.toml")])
+    assert isinstance(r.exception, UserError)
+    assert str(r.exception) == (f"{tmp_path / 'field.toml'}: fleet: missing: this is a scenario file without a "
+                                "fleet table ([fleet] with [[fleet.vehicle]] entries)")
