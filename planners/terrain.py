@@ -348,9 +348,9 @@ class RasterTerrain:
     def _extremes(self) -> tuple[float, float]:
         lo, hi = np.inf, -np.inf
         for h in self._row_blocks():
-            finite = h[np.isfinite(h)]
-            if finite.size:
-                lo, hi = min(lo, float(finite.min())), max(hi, float(finite.max()))
+            finite = np.isfinite(h)
+            lo = min(lo, float(np.min(h, where=finite, initial=np.inf)))
+            hi = max(hi, float(np.max(h, where=finite, initial=-np.inf)))
         return (lo, hi) if math.isfinite(hi) else (0.0, 0.0)
 
     @property
@@ -365,18 +365,14 @@ class RasterTerrain:
 
     @cached_property
     def _cell_steps(self) -> tuple[float, float]:
-        step_col = step_row = 0.0
+        steps = [0.0, 0.0]  # along a row (axis 1), along a column (axis 0)
         for h in self._row_blocks(overlap=1):
-            with np.errstate(invalid="ignore"):
-                for axis in (1, 0):
-                    d = np.abs(np.diff(h, axis=axis))
-                    d = d[np.isfinite(d)]
-                    if d.size:
-                        if axis == 1:
-                            step_col = max(step_col, float(d.max()))
-                        else:
-                            step_row = max(step_row, float(d.max()))
-        return step_col, step_row
+            for k, axis in enumerate((1, 0)):
+                with np.errstate(invalid="ignore"):  # inf - inf next to nodata walls
+                    d = np.diff(h, axis=axis)
+                np.abs(d, out=d)
+                steps[k] = max(steps[k], float(np.max(d, where=np.isfinite(d), initial=0.0)))
+        return steps[0], steps[1]
 
     def max_cell_steps(self) -> tuple[float, float]:
         """Largest height difference (m) between finite neighbours along a row (next
