@@ -47,7 +47,11 @@ def check_count(n: int, limit: int, what: str, why: str = "") -> None:
 
 
 def obstacle_count(scenario: Any) -> int:
-    return len(scenario.obstacles) + len(scenario.radars) + len(scenario.moving_obstacles)
+    """Obstacles every sample is measured against: cylinders, radars, moving obstacles,
+    prisms and no-fly zones (the polygon solids of ``planners.prisms``; timed zones are
+    the world's future, which the planners do not read)."""
+    return (len(scenario.obstacles) + len(scenario.radars) + len(scenario.moving_obstacles)
+            + len(getattr(scenario, "prisms", ())) + len(getattr(scenario, "no_fly_zones", ())))
 
 
 def check_work(scenario: Any, params: Any) -> None:
