@@ -184,17 +184,24 @@ def bench_scale_cmd(
     seed: Annotated[int, typer.Option("--seed")] = 0,
     json: Annotated[Path | None, typer.Option("--json", help="write the table and runs as JSON (- for stdout)")] = None,
     plot: Annotated[Path | None, typer.Option("--plot", help="directory for the time-against-size PNG")] = None,
+    terrain: Annotated[int, typer.Option("--terrain", help="also terrain rows: synthetic DEM of SIDE x SIDE 5 m "
+                                         "cells (5000: 25 M cells, 20 km route); 0 none")] = 0,
+    terrain_planners: Annotated[str, typer.Option("--terrain-planners", help="comma-separated terrain planners "
+                                                  "(default: the terrain default)")] = "",
 ) -> None:
-    """Random cylinder fields at Env 3's density: success, length vs BIT*, time, time per metre, peak memory."""
+    """Random cylinder fields at Env 3's density: success, length vs BIT*, time, time per metre, peak memory.
+    With --terrain, routes over a synthetic kilometre-scale DEM too (--sizes none: those alone)."""
     from groundstation.experiments.common import names
     from groundstation.experiments.scale import ScaleSettings, run_scale, time_vs_size_png
 
     with experiment_errors():
         try:
-            size_list = tuple(int(s) for s in names(sizes, "--sizes"))
+            size_list = () if sizes == "none" else tuple(int(s) for s in names(sizes, "--sizes"))
         except ValueError:
             raise ExperimentInputError(f"--sizes: expected comma-separated integers, got {sizes!r}") from None
-        settings = ScaleSettings(sizes=size_list, seeds=seeds, planners=names(planners, "--planners"), seed=seed)
+        settings = ScaleSettings(sizes=size_list, seeds=seeds, planners=names(planners, "--planners"), seed=seed,
+                                 terrain_cells=terrain,
+                                 terrain_planners=names(terrain_planners, "--terrain-planners") if terrain_planners else ())
         check_bench_outputs(plot, json)
         report = run_scale(settings, progress=progress_bar(sys.stderr.isatty()))
     typer.echo(report.text(), err=is_stdout(json))
@@ -244,6 +251,11 @@ def bench_replan_cmd(
     seed: Annotated[int, typer.Option("--seed")] = 0,
     speedup: Annotated[float, typer.Option("--speedup", min=0.01, max=50, help="emulator speed-up")] = 4.0,
     baseline: Annotated[bool, typer.Option("--baseline/--no-baseline", help="also fly without replanning")] = True,
+    executor: Annotated[str, typer.Option("--executor", help="serial | local (flights at once: --workers)")] = "serial",
+    workers: Annotated[int | None, typer.Option("--workers", min=1, help="flights at once with --executor local")] = None,
+    runs_file: Annotated[Path | None, typer.Option("--runs-file", help="journal of finished flights (JSON lines); "
+                                                   "default OUT.runs.jsonl with --json OUT")] = None,
+    resume: Annotated[bool, typer.Option(help="fly only the flights missing from the runs file")] = False,
     json: Annotated[Path | None, typer.Option("--json", help="write the table and trials as JSON (- for stdout)")] = None,
 ) -> None:
     """In-flight replanning: completed, collisions, replans, latency, extra length vs an oracle; baseline row."""
@@ -254,10 +266,17 @@ def bench_replan_cmd(
         typer.echo(f"{name} {mode} trial {i + 1}: {row['outcome']}, {row['collisions']} collisions, "
                    f"{row['violations']} violations, {row['replans']} replans, {row['wall_s']:.0f} s", err=True)
 
+    if executor not in ("serial", "local"):
+        raise UserError(f"--executor: expected serial or local, got {executor!r}")
+    if runs_file is None and json is not None and not is_stdout(json):
+        runs_file = Path(f"{json}.runs.jsonl")
     with experiment_errors():
         settings = ReplanBenchSettings(scenarios=names(scenarios, "--scenarios"), trials=trials, seed=seed,
                                        speedup=speedup, baseline=baseline)
         check_bench_outputs(None, json)
-        report = run_replan_bench(settings, on_trial=show)
+        report = run_replan_bench(settings, on_trial=show, executor=executor, workers=workers, runs_file=runs_file,
+                                  resume=resume)
     typer.echo(report.text(), err=is_stdout(json))
+    for err in report.errors:
+        typer.echo(f"warning: flight {err}", err=True)
     write_results(json, report.to_dict())

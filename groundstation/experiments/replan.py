@@ -52,6 +52,12 @@ class ReplanBenchSettings:
     horizon_s: float = 20.0
     margin_m: float = 3.0
 
+    def meta(self) -> dict[str, Any]:
+        """What a runs journal must match to be resumed (not ``trials``: more extend it)."""
+        d = dataclasses.asdict(self)
+        del d["trials"]
+        return d
+
     def __post_init__(self) -> None:
         if self.trials < 1:
             raise ExperimentInputError("--trials must be >= 1")
@@ -152,6 +158,7 @@ async def fly_trial(sc: Scenario, *, replanning: bool, speedup: float, rng: np.r
 class ReplanReport:
     settings: ReplanBenchSettings
     rows: dict[str, list[dict[str, Any]]] = field(default_factory=dict)  # "scenario/mode" -> trials
+    errors: list[str] = field(default_factory=list)  # flights that raised (not counted in rows)
 
     def summary(self) -> list[dict[str, Any]]:
         out = []
@@ -160,7 +167,7 @@ class ReplanReport:
             lw = [x for t in trials for x in t["latency_wall_s"]]
             ls = [x for t in trials for x in t["latency_sim_s"]]
             extra = [t["odometer_m"] / t["oracle_m"] - 1 for t in trials
-                     if t["completed"] and math.isfinite(t.get("oracle_m", math.nan))]
+                     if t["completed"] and t.get("oracle_m") is not None and t["oracle_m"] > 0]
             out.append({
                 "scenario": name, "mode": mode, "trials": len(trials),
                 "completed_pct": 100.0 * sum(t["completed"] for t in trials) / len(trials),
@@ -188,33 +195,100 @@ class ReplanReport:
         return "\n".join(lines)
 
     def to_dict(self) -> dict[str, Any]:
-        return {"settings": dataclasses.asdict(self.settings), "summary": self.summary(), "trials": self.rows}
+        return {"settings": dataclasses.asdict(self.settings), "summary": self.summary(), "trials": self.rows,
+                "errors": self.errors}
 
 
 def _q(x: list[float], q: float) -> float:
     return float(np.percentile(x, q)) if x else math.nan
 
 
-def run_replan_bench(settings: ReplanBenchSettings,
-                     on_trial: Callable[[str, str, int, dict[str, Any]], None] | None = None) -> ReplanReport:
-    """Every scenario x trial x mode (replan, then baseline), trials seeded by ``seed``."""
-    scenarios = [load(n) for n in settings.scenarios]
-    report = ReplanReport(settings=settings)
-    root = np.random.default_rng(settings.seed)
+@dataclass(frozen=True)
+class ReplanTask:
+    """One flight of the benchmark (picklable, for :func:`groundstation.experiments.batch.run_tasks`).
+
+    The trial's generator is child ``trial`` of child ``index`` (the scenario's place in
+    ``--scenarios``) of ``default_rng(seed)``: it does not depend on the number of trials,
+    the executor or the order of completion, so more trials extend a run (``--resume``).
+    """
+
+    key: str
+    scenario: str
+    index: int
+    trial: int
+    replanning: bool
+    seed: int
+    speedup: float
+    horizon_s: float
+    margin_m: float
+
+
+def trial_rngs(seed: int, index: int, trial: int) -> list[np.random.Generator]:
+    """(events, oracle, flight) generators of one trial."""
+    child = np.random.default_rng(seed).spawn(index + 1)[index]
+    out: list[np.random.Generator] = child.spawn(trial + 1)[trial].spawn(3)
+    return out
+
+
+def run_replan_task(task: ReplanTask) -> dict[str, Any]:
+    """Fly one task; its row (JSON-able)."""
+    ev_rng, oracle_rng, fly_rng = trial_rngs(task.seed, task.index, task.trial)
+    tsc = trial_scenario(load(task.scenario), ev_rng)
+    # the oracle is the replanning row's yardstick; the baseline's length is not compared
+    oracle = oracle_length(tsc, oracle_rng) if task.replanning else math.nan
+    row = asyncio.run(fly_trial(tsc, replanning=task.replanning, speedup=task.speedup,
+                                rng=fly_rng.spawn(2)[0 if task.replanning else 1], horizon_s=task.horizon_s,
+                                margin_m=task.margin_m))
+    row.update(oracle_m=oracle if math.isfinite(oracle) else None, trial=task.trial, scenario=task.scenario,
+               speedup=task.speedup)
+    return row
+
+
+def replan_tasks(settings: ReplanBenchSettings) -> list[ReplanTask]:
     modes = (True, False) if settings.baseline else (True,)
-    for sc, child in zip(scenarios, root.spawn(len(scenarios)), strict=True):
-        for i, trng in enumerate(child.spawn(settings.trials)):
-            ev_rng, oracle_rng, fly_rng = trng.spawn(3)
-            tsc = trial_scenario(sc, ev_rng)
-            oracle = oracle_length(tsc, oracle_rng)
-            for replanning in modes:
-                row = asyncio.run(fly_trial(tsc, replanning=replanning, speedup=settings.speedup,
-                                            rng=fly_rng.spawn(1)[0], horizon_s=settings.horizon_s,
-                                            margin_m=settings.margin_m))
-                row["oracle_m"] = oracle
-                row["trial"] = i
-                key = f"{sc.name}/{row['mode']}"
-                report.rows.setdefault(key, []).append(row)
-                if on_trial is not None:
-                    on_trial(sc.name, row["mode"], i, row)
+    return [ReplanTask(key=f"{name}/{'replan' if r else 'baseline'}/{i}", scenario=name, index=k, trial=i,
+                       replanning=r, seed=settings.seed, speedup=settings.speedup, horizon_s=settings.horizon_s,
+                       margin_m=settings.margin_m)
+            for k, name in enumerate(settings.scenarios) for i in range(settings.trials) for r in modes]
+
+
+def run_replan_bench(settings: ReplanBenchSettings,
+                     on_trial: Callable[[str, str, int, dict[str, Any]], None] | None = None, *,
+                     executor: str = "serial", workers: int | None = None, runs_file: Any = None,
+                     resume: bool = False) -> ReplanReport:
+    """Every scenario x trial x mode (replan, baseline), trials seeded by ``seed``.
+
+    ``executor="local"`` flies ``workers`` trials at once (each trial's ground station and
+    emulator are processes of their own; a flight at speed-up 1 is mostly waiting, so
+    several share two cores; the latencies are measured under that load). ``runs_file``
+    journals every finished flight (JSON lines); ``resume`` flies only the missing ones.
+    """
+    from groundstation.experiments.batch import TaskResult, run_tasks
+
+    for n in settings.scenarios:
+        load(n)  # a bad name is bad input before anything flies
+    if resume and runs_file is None:
+        raise ExperimentInputError("--resume needs --runs-file or --json OUT")
+    tasks = replan_tasks(settings)
+
+    def told(r: TaskResult) -> None:
+        if on_trial is not None and r.ok:
+            v = r.value
+            on_trial(v["scenario"], v["mode"], int(v["trial"]), v)
+        elif on_trial is not None:
+            name, mode, i = r.key.split("/")
+            on_trial(name, mode, int(i), {"outcome": f"error: {r.error}", "collisions": 0, "violations": 0,
+                                          "replans": 0, "wall_s": r.runtime_s})
+
+    try:
+        results = run_tasks(tasks, run_replan_task, executor=executor, workers=workers, results_path=runs_file,
+                            resume=resume, meta=settings.meta(), label="flights", on_result=told)
+    except ValueError as e:
+        raise ExperimentInputError(str(e)) from None
+    report = ReplanReport(settings=settings)
+    for t, r in zip(tasks, results, strict=True):
+        if r.ok:
+            report.rows.setdefault(f"{t.scenario}/{'replan' if t.replanning else 'baseline'}", []).append(r.value)
+        else:
+            report.errors.append(f"{t.key}: {r.error}")
     return report

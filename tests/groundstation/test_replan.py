@@ -1,7 +1,9 @@
 """In-flight replanning (issue 21): prediction without sockets, and flights on the emulator.
 
-The flights run the built-in emulator at a speed-up (4: what the two busy CI cores keep
-up with) and are ``slow``; they wait for the flight's end with generous deadlines.
+The flights run the emulator in a process of its own (``EmulatorProcess``: the ground
+station's planning must not stall the vehicle, as it did when both shared one event loop)
+at a speed-up (4: what the two busy CI cores keep up with) and are ``slow``; they wait for
+the flight's end with generous deadlines.
 """
 
 from __future__ import annotations
@@ -92,6 +94,8 @@ def _crossing() -> object:
 
 
 async def _fly(scenario, *, replanning: bool = True, timeout_s: float = 240.0):
+    """Plan on the static part, fly ``scenario`` on its own emulator process; the flight
+    report, the monitor (None without replanning) and the emulator's (status, world)."""
     from groundstation.link import Vehicle
     from groundstation.pipeline import vehicle as ops
     from groundstation.pipeline.build import build_mission
@@ -99,16 +103,16 @@ async def _fly(scenario, *, replanning: bool = True, timeout_s: float = 240.0):
     from groundstation.replan.monitor import fly_replanning
     from groundstation.replan.replanner import static_part
     from planners.plan import plan
-    from sitl.emulator import Emulator
+    from sitl.emulator.process import EmulatorProcess
 
     st = static_part(scenario)
     r = plan(st, "fpapf" if st.kind == "obstacles" else "ahapso", rng=np.random.default_rng(0))
     built = build_mission(st, r.path)
     # checked on what is known before take-off (the moving obstacles are news in flight)
     chk = check_mission(built.mission, scenario=st, path=built.path, rng=np.random.default_rng(0))
-    emu = Emulator(ops.emulator_config(scenario, built.mission, speedup=SPEEDUP), ["udpin:127.0.0.1:0"],
-                   scenario=scenario)
-    await emu.start()
+    emu = EmulatorProcess(ops.emulator_config(scenario, built.mission, speedup=SPEEDUP), ["udpin:127.0.0.1:0"],
+                          scenario=scenario)
+    await asyncio.to_thread(emu.start)
     try:
         v = await Vehicle.connect(f"udpout:127.0.0.1:{emu.addresses[0][1]}", timeout_s=30)
         try:
@@ -118,42 +122,58 @@ async def _fly(scenario, *, replanning: bool = True, timeout_s: float = 240.0):
                 rep, mon = await asyncio.wait_for(ops.fly(v, chk), timeout_s), None
         finally:
             await v.close()
-        return rep, mon, emu
     finally:
-        await emu.stop()
+        final = await asyncio.to_thread(emu.stop)
+    assert final is not None, "the emulator process died"
+    return rep, mon, final
+
+
+def _never_early(mon, world) -> None:
+    """Every first reception by the ground station comes after the emulator's first
+    publication of the same thing (one monotonic clock for both processes)."""
+    published = {(p.what, p.ident): p.wall_s for p in reversed(world.log)}
+    assert mon.knowledge.learned, "the ground station learned nothing"
+    for got in mon.knowledge.learned:
+        assert (got.what, got.ident) in published, f"{got} was never published"
+        assert got.wall_s >= published[(got.what, got.ident)], (got, published[(got.what, got.ident)])
 
 
 @pytest.mark.slow
 def test_a_popup_cylinder_on_the_route_is_flown_around_without_collision():
-    rep, mon, emu = asyncio.run(_fly(load_scenario("env3-popup")))
-    st = emu.status()
+    rep, mon, (st, world) = asyncio.run(_fly(load_scenario("env3-popup")))
     assert rep.outcome == "landed", rep.message
-    assert st.collisions == 0 and st.violations == 0, emu.world.incidents
+    assert st.collisions == 0 and st.violations == 0, world.incidents
     assert any(r.outcome == "replanned" and r.cause.startswith("zone 1") for r in mon.records)
-    # never read before it was published: each first reception after the emulator's
-    published = {(p.what, p.ident): p.wall_s for p in reversed(emu.world.log)}
-    for got in mon.knowledge.learned:
-        assert got.wall_s >= published[(got.what, got.ident)]
-    assert published[("zone on", 1)] > 0 and emu.world.log[0].world_s >= 15.0
+    _never_early(mon, world)
+    assert world.log[0].what == "zone on" and world.log[0].world_s >= 15.0
 
 
 @pytest.mark.slow
 def test_crossing_traffic_is_avoided_and_the_emulator_sees_no_collision():
     sc = _crossing()
-    rep, mon, emu = asyncio.run(_fly(sc))
-    st = emu.status()
+    rep, mon, (st, world) = asyncio.run(_fly(sc))
     assert rep.outcome == "landed", rep.message
-    assert st.collisions == 0, emu.world.incidents
+    assert st.collisions == 0 and st.violations == 0, world.incidents
     assert any(r.cause.startswith("traffic") and r.outcome == "replanned" for r in mon.records)
-    first = {(p.what, p.ident): p.wall_s for p in reversed(emu.world.log)}
-    assert all(got.wall_s >= first[(got.what, got.ident)] for got in mon.knowledge.learned)
+    _never_early(mon, world)
+
+
+@pytest.mark.slow
+def test_env4_moving_obstacles_are_flown_through_without_collision():
+    rep, mon, (st, world) = asyncio.run(_fly(load_scenario("env4")))
+    assert rep.outcome == "landed", rep.message
+    assert st.collisions == 0 and st.violations == 0, world.incidents
+    assert any(r.outcome in ("replanned", "resumed") for r in mon.records)
+    e, n, _ = st.position_enu
+    assert np.hypot(e - 100.0, n - 150.0) < 5.0
+    _never_early(mon, world)
 
 
 @pytest.mark.slow
 def test_crossing_traffic_without_replanning_collides():
     """The baseline the test above beats: the same flight, nobody replans."""
-    rep, _, emu = asyncio.run(_fly(_crossing(), replanning=False))
-    assert emu.status().collisions >= 1
+    rep, _, (st, _world) = asyncio.run(_fly(_crossing(), replanning=False))
+    assert st.collisions >= 1
 
 
 @pytest.mark.slow
@@ -164,7 +184,7 @@ def test_no_safe_route_ends_in_a_hold_not_a_collision():
     from groundstation.pipeline.checks import check_mission
     from groundstation.replan.monitor import ReplanMonitor, warm_up
     from planners.plan import plan
-    from sitl.emulator import Emulator
+    from sitl.emulator.process import EmulatorProcess
 
     base = load_scenario("env3")
     # a pop-up cylinder over the goal: no route reaches it
@@ -176,10 +196,20 @@ def test_no_safe_route_ends_in_a_hold_not_a_collision():
         built = build_mission(base, r.path)
         chk = check_mission(built.mission, scenario=base, path=built.path, rng=np.random.default_rng(0))
         await asyncio.to_thread(warm_up, sc)
-        emu = Emulator(ops.emulator_config(sc, built.mission, speedup=SPEEDUP), ["udpin:127.0.0.1:0"], scenario=sc)
-        await emu.start()
-        v = await Vehicle.connect(f"udpout:127.0.0.1:{emu.addresses[0][1]}", timeout_s=30)
-        mon = ReplanMonitor(v, sc, built.mission, rng=np.random.default_rng(1))
+        emu = EmulatorProcess(ops.emulator_config(sc, built.mission, speedup=SPEEDUP), ["udpin:127.0.0.1:0"],
+                              scenario=sc)
+        await asyncio.to_thread(emu.start)
+        try:
+            v = await Vehicle.connect(f"udpout:127.0.0.1:{emu.addresses[0][1]}", timeout_s=30)
+            try:
+                return await hold(v, built.mission, chk, emu)
+            finally:
+                await v.close()
+        finally:
+            await asyncio.to_thread(emu.stop)
+
+    async def hold(v, mission, chk, emu):
+        mon = ReplanMonitor(v, sc, mission, rng=np.random.default_rng(1))
         task = asyncio.ensure_future(mon.run())
         flight = asyncio.ensure_future(ops.fly(v, chk, mission_total=lambda: mon.total))
         try:
@@ -190,20 +220,18 @@ def test_no_safe_route_ends_in_a_hold_not_a_collision():
                 assert not flight.done(), flight.result().message
                 await asyncio.sleep(0.1)
             # holding: it stays there, clear of the zone, for 10 s of vehicle time
-            t0 = emu.status().sim_time_s
-            while emu.status().sim_time_s < t0 + 10.0:
+            t0 = (await asyncio.to_thread(emu.status)).sim_time_s
+            while (await asyncio.to_thread(emu.status)).sim_time_s < t0 + 10.0:
                 assert loop.time() < t_end
                 await asyncio.sleep(0.1)
-            return mon, emu.status(), emu
+            return mon, await asyncio.to_thread(emu.status), await asyncio.to_thread(emu.world)
         finally:
             for t in (task, flight):
                 t.cancel()
             await asyncio.gather(task, flight, return_exceptions=True)
-            await v.close()
-            await emu.stop()
 
-    mon, st, emu = asyncio.run(go())
-    assert st.collisions == 0 and st.violations == 0, emu.world.incidents
+    mon, st, world = asyncio.run(go())
+    assert st.collisions == 0 and st.violations == 0, world.incidents
     assert st.mode.lower() == "hold" and st.armed
     assert mon.records[0].outcome == "hold" and mon.records[0].cause.startswith("zone 1")
     e, n, _ = st.position_enu
