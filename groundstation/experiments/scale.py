@@ -15,6 +15,20 @@ planner plans on it. Reported per size and planner:
 * peak memory: the process's peak resident set (``ru_maxrss``) after the size's runs;
   sizes run smallest first, so it is the peak up to and including that size.
 
+Terrain rows (``terrain_cells > 0``, ``--terrain SIDE``): one synthetic DEM of ``SIDE x
+SIDE`` cells of 5 m (``missions.synthetic_dem``, seeded from ``seed``; 5,000 gives the
+issue's 25 million cells on a 25 km square) written to a temporary directory, and a
+straight-line route of ``terrain_route_m`` (20 km; shortened to what fits on a smaller
+raster) along its diagonal, start and goal 150 m above the ground. Every run loads the
+scenario afresh (the raster memory-mapped, ``missions.dem``) and plans at the planner's
+defaults (the paper's budget: pop 50, 300 iterations), so each run pays the one-off
+whole-raster scans (slope bound, highest cell) in its plan time. Reported per terrain
+planner: success (exact: every leg certified clear of the raster by the segment check),
+mean length, mean and worst plan time, time per metre, the mean scenario load time and
+the peak resident set. The peak counts the raster's pages that were read (file-backed
+and shared, at most the file's 100 MB at 25 million cells) on top of the process's own
+memory, and the obstacle sizes that ran before.
+
 BIT*'s budget: twice FPAPF's planning time on the same field when ``fpapf`` runs first
 (the issue's rule, "BIT* given twice FPAPF's time"), else OMPL's default 1 s. Runs are
 serial on purpose: time is what is measured, and parallel workers on a shared machine
@@ -37,6 +51,14 @@ from groundstation.experiments.errors import ExperimentInputError
 DEFAULT_SIZES = (100, 1000, 10000)
 DEFAULT_PLANNERS = ("fpapf", "bitstar")
 OMPL = ("rrt", "rrtstar", "informed-rrtstar", "bitstar")
+#: The synthetic DEM's cell size (the bundled Christmas Island DEM's) and side limits:
+#: 400 cells (2 km: a 0.8 km route) to 10,000 (100 million cells, a 400 MB file).
+TERRAIN_CELL_M = 5.0
+TERRAIN_MIN_CELLS, TERRAIN_MAX_CELLS = 400, 10_000
+#: Margin of the route scenario around the route (``missions.synthetic_dem``).
+TERRAIN_MARGIN_M = 1_000.0
+#: The issue's terrain target: exact within this plan time over >= 25 million cells.
+TERRAIN_TARGET_S = 5.0
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -48,18 +70,37 @@ class ScaleSettings:
     planners: tuple[str, ...] = DEFAULT_PLANNERS
     seed: int = 0
     bitstar_factor: float = 2.0
+    terrain_cells: int = 0  # DEM side in cells; 0: no terrain rows
+    terrain_planners: tuple[str, ...] = ()  # () -> the terrain default planner
+    terrain_route_m: float = 20_000.0
 
     def __post_init__(self) -> None:
-        if not self.sizes or any(n < 1 for n in self.sizes):
+        if any(n < 1 for n in self.sizes) or not (self.sizes or self.terrain_cells):
             raise ExperimentInputError("--sizes needs positive obstacle counts, e.g. 100,1000,10000")
         if self.seeds < 1:
             raise ExperimentInputError(f"--seeds must be >= 1, got {self.seeds}")
-        if not self.planners:
+        if self.sizes and not self.planners:
             raise ExperimentInputError("--planners needs at least one name")
+        if self.terrain_cells and not TERRAIN_MIN_CELLS <= self.terrain_cells <= TERRAIN_MAX_CELLS:
+            raise ExperimentInputError(f"--terrain must be 0 (none) or a DEM side of {TERRAIN_MIN_CELLS:,}.."
+                                       f"{TERRAIN_MAX_CELLS:,} cells, got {self.terrain_cells:,}")
+        if not (math.isfinite(self.terrain_route_m) and self.terrain_route_m > 0):
+            raise ExperimentInputError(f"terrain route must be > 0 m, got {self.terrain_route_m}")
+
+    @property
+    def terrain_planner_names(self) -> tuple[str, ...]:
+        from groundstation.pipeline.planning import TERRAIN_DEFAULT
+
+        return self.terrain_planners or (TERRAIN_DEFAULT,)
 
     def to_dict(self) -> dict[str, Any]:
-        return {"sizes": list(self.sizes), "seeds": self.seeds, "planners": list(self.planners),
-                "seed": self.seed, "bitstar_budget": f"{self.bitstar_factor:g} x fpapf time"}
+        d: dict[str, Any] = {"sizes": list(self.sizes), "seeds": self.seeds, "planners": list(self.planners),
+                             "seed": self.seed, "bitstar_budget": f"{self.bitstar_factor:g} x fpapf time"}
+        if self.terrain_cells:
+            d["terrain"] = {"dem_side_cells": self.terrain_cells, "cell_m": TERRAIN_CELL_M,
+                            "planners": list(self.terrain_planner_names), "route_m": self.terrain_route_m,
+                            "budget": "planner defaults (the paper's: pop 50, 300 iterations)"}
+        return d
 
 
 def _peak_rss_mb() -> float:
@@ -128,6 +169,22 @@ class ScaleReport:
     table: dict[int, dict[str, dict[str, Any]]]
     runs: dict[int, dict[str, list[dict[str, Any]]]]
     wall_s: float
+    terrain: dict[str, Any] | None = None  # {"dem": {...}, "table": {planner: cell}, "runs": {planner: [...]}}
+
+    def terrain_targets(self) -> list[str]:
+        """The issue's terrain target per terrain planner, with its verdict."""
+        if not self.terrain:
+            return []
+        dem = self.terrain["dem"]
+        out = []
+        for p, c in self.terrain["table"].items():
+            ok = (c["success_rate"] >= 0.95 and c["time_max_s"] <= TERRAIN_TARGET_S
+                  and dem["cells"] >= 25_000_000 and dem["route_m"] >= 20_000 - 1e-6)
+            out.append(f"terrain: {p} exact {c['successes']}/{c['runs']}, plan time mean {c['time_s']:.2f} s, "
+                       f"worst {c['time_max_s']:.2f} s over {dem['cells']:,} cells, {dem['route_m'] / 1000:g} km "
+                       f"(target: exact in <= {TERRAIN_TARGET_S:g} s, >= 25 M cells, 20 km): "
+                       + ("meets" if ok else "MISSES"))
+        return out
 
     def targets(self) -> list[str]:
         """The issue's FPAPF targets, each with its verdict (when FPAPF and BIT* ran)."""
@@ -159,12 +216,12 @@ class ScaleReport:
 
     def text(self) -> str:
         s = self.settings
-        head = (f"bench scale: sizes {','.join(map(str, s.sizes))} x {s.seeds} seeds x "
+        head = (f"bench scale: sizes {','.join(map(str, s.sizes)) or 'none'} x {s.seeds} seeds x "
                 f"{','.join(s.planners)}, seed {s.seed}, BIT* budget {s.bitstar_factor:g} x FPAPF's time, "
                 f"{self.wall_s:.0f} s wall (serial)")
         cols = (f"  {'n':>6} {'planner':<12} {'success':>8} {'length m':>9} {'vs BIT*':>8} {'time s':>8} "
                 f"{'ms/m':>7} {'BIT* 1st s':>10} {'peak MB':>8}")
-        lines = [head, cols]
+        lines = [head, cols] if self.table else [head]
         for n, cells in self.table.items():
             for p, c in cells.items():
                 first = c.get("first_solution_s")
@@ -172,12 +229,30 @@ class ScaleReport:
                 lines.append(f"  {n:>6} {p:<12} {c['successes']:>4}/{c['runs']:<3} {_f(c['length'], '.0f'):>9} "
                              f"{_f(c['length_vs_bitstar'], '.3f'):>8} {_f(c['time_s'], '.2f'):>8} "
                              f"{_f(c['time_per_m_ms'], '.2f'):>7} {fs:>10} {c['peak_rss_mb']:>8.0f}")
-        return "\n".join(lines + ["", *self.targets()])
+        return "\n".join(lines + self._terrain_lines() + ["", *self.targets(), *self.terrain_targets()])
+
+    def _terrain_lines(self) -> list[str]:
+        if not self.terrain:
+            return []
+        d = self.terrain["dem"]
+        lines = ["", f"terrain: synthetic DEM {d['side']:,} x {d['side']:,} cells of {d['cell_m']:g} m "
+                     f"({d['cells'] / 1e6:g} M cells, {d['file_mb']:.0f} MB, written in {d['write_s']:.1f} s), "
+                     f"{d['route_m'] / 1000:g} km route, paper's budget",
+                 f"  {'planner':<12} {'success':>8} {'length m':>9} {'time s':>8} {'worst s':>8} {'ms/m':>7} "
+                 f"{'load s':>7} {'peak MB':>8}"]
+        for p, c in self.terrain["table"].items():
+            lines.append(f"  {p:<12} {c['successes']:>4}/{c['runs']:<3} {_f(c['length'], '.0f'):>9} "
+                         f"{c['time_s']:>8.2f} {c['time_max_s']:>8.2f} {_f(c['time_per_m_ms'], '.3f'):>7} "
+                         f"{c['load_s']:>7.2f} {c['peak_rss_mb']:>8.0f}")
+        return lines
 
     def to_dict(self) -> dict[str, Any]:
-        return {"settings": self.settings.to_dict(), "wall_s": self.wall_s,
-                "table": {str(n): c for n, c in self.table.items()},
-                "runs": {str(n): r for n, r in self.runs.items()}, "targets": self.targets()}
+        d = {"settings": self.settings.to_dict(), "wall_s": self.wall_s,
+             "table": {str(n): c for n, c in self.table.items()},
+             "runs": {str(n): r for n, r in self.runs.items()}, "targets": self.targets()}
+        if self.terrain:
+            d["terrain"] = self.terrain | {"targets": self.terrain_targets()}
+        return d
 
 
 def _f(v: float, spec: str) -> str:
@@ -191,14 +266,21 @@ def run_scale(settings: ScaleSettings, *, progress: Any = None) -> ScaleReport:
 
     s = settings
     known = planner_names("obstacles")
-    for p in s.planners:
+    for p in s.planners if s.sizes else ():
         if p not in known:
             raise ExperimentInputError(f"--planners: unknown obstacle planner {p!r} (known: {', '.join(known)})")
+    known_t = planner_names("terrain")
+    for p in s.terrain_planner_names if s.terrain_cells else ():
+        if p not in known_t:
+            raise ExperimentInputError(f"--terrain-planners: unknown terrain planner {p!r} "
+                                       f"(known: {', '.join(known_t)})")
     order = sorted(s.planners, key=lambda p: p != "fpapf")  # FPAPF first: BIT*'s budget is its time
-    _warm_up(order)
+    if s.sizes:
+        _warm_up(order)
     t0 = time.perf_counter()
+    n_terrain = len(s.terrain_planner_names) * s.seeds if s.terrain_cells else 0
     if progress is not None:
-        progress.start("bench scale", len(s.sizes) * s.seeds, 0)
+        progress.start("bench scale", len(s.sizes) * s.seeds + n_terrain, 0)
     table: dict[int, dict[str, dict[str, Any]]] = {}
     all_runs: dict[int, dict[str, list[dict[str, Any]]]] = {}
     root = np.random.SeedSequence(s.seed)
@@ -218,9 +300,75 @@ def run_scale(settings: ScaleSettings, *, progress: Any = None) -> ScaleReport:
                 progress.advance(_Done(all(r[-1]["success"] for r in runs.values())))
         table[n] = aggregate({p: runs[p] for p in s.planners}, _peak_rss_mb())
         all_runs[n] = {p: runs[p] for p in s.planners}
+    terrain = _run_terrain(s, root, progress) if s.terrain_cells else None
     if progress is not None:
         progress.close()
-    return ScaleReport(s, table, all_runs, time.perf_counter() - t0)
+    return ScaleReport(s, table, all_runs, time.perf_counter() - t0, terrain)
+
+
+def terrain_route_m(s: ScaleSettings) -> float:
+    """The route length: ``s.terrain_route_m``, or the longest diagonal route that fits
+    (with its margin) on a smaller raster."""
+    half = s.terrain_cells * TERRAIN_CELL_M / 2 - TERRAIN_MARGIN_M - TERRAIN_CELL_M
+    return float(min(s.terrain_route_m, math.floor(2 * math.sqrt(2) * half)))
+
+
+def _run_terrain(s: ScaleSettings, root: np.random.SeedSequence, progress: Any) -> dict[str, Any]:
+    """The terrain rows (see the module docstring): one DEM, ``s.seeds`` runs per planner."""
+    import tempfile
+    from pathlib import Path
+
+    from missions.scenarios import loads
+    from missions.synthetic_dem import SyntheticDem, route_scenario_toml, write_synthetic_dem
+
+    route = terrain_route_m(s)
+    _warm_up_terrain(s.terrain_planner_names)
+    with tempfile.TemporaryDirectory(prefix="uavplan-scale-dem-") as tmp:
+        f = Path(tmp) / "dem.tif"
+        t0 = time.perf_counter()
+        write_synthetic_dem(f, SyntheticDem(side_cells=s.terrain_cells, cell_m=TERRAIN_CELL_M, seed=s.seed))
+        dem = {"side": s.terrain_cells, "cells": s.terrain_cells**2, "cell_m": TERRAIN_CELL_M,
+               "file_mb": f.stat().st_size / 1e6, "write_s": time.perf_counter() - t0, "route_m": route,
+               "seed": s.seed}
+        text = route_scenario_toml(f, dem_ref=f.name, route_m=route, margin_m=TERRAIN_MARGIN_M)
+        runs: dict[str, list[dict[str, Any]]] = {}
+        seqs = np.random.SeedSequence([s.seed, 22]).spawn(len(s.terrain_planner_names))
+        for p, pseq in zip(s.terrain_planner_names, seqs, strict=True):
+            runs[p] = []
+            for seq in pseq.spawn(s.seeds):
+                t1 = time.perf_counter()
+                sc = loads(text, source=str(Path(tmp) / "route.toml"), base_dir=Path(tmp))
+                load_s = time.perf_counter() - t1
+                r = _run(sc, p, np.random.default_rng(seq), None)
+                runs[p].append(r | {"load_s": load_s})
+                del sc
+                if progress is not None:
+                    progress.advance(_Done(r["success"]))
+    table = {}
+    for p, rs in runs.items():
+        cell = aggregate({p: rs}, _peak_rss_mb())[p]
+        cell |= {"time_max_s": max(r["runtime_s"] for r in rs), "load_s": _mean([r["load_s"] for r in rs])}
+        table[p] = cell
+    return {"dem": dem, "table": table, "runs": runs}
+
+
+def _warm_up_terrain(planners: tuple[str, ...]) -> None:
+    """One small untimed plan per terrain planner on a tiny DEM (imports, first calls)."""
+    import tempfile
+    from pathlib import Path
+
+    from missions.scenarios import loads
+    from missions.synthetic_dem import SyntheticDem, route_scenario_toml, write_synthetic_dem
+    from planners import plan
+    from planners.terrain_planner import TerrainPlannerParams
+
+    with tempfile.TemporaryDirectory(prefix="uavplan-scale-warm-") as tmp:
+        f = Path(tmp) / "warm.tif"
+        write_synthetic_dem(f, SyntheticDem(side_cells=TERRAIN_MIN_CELLS, cell_m=TERRAIN_CELL_M))
+        sc = loads(route_scenario_toml(f, dem_ref=f.name, route_m=500.0, margin_m=100.0),
+                   source="warm.toml", base_dir=Path(tmp))
+        for p in planners:
+            plan(sc, p, params=TerrainPlannerParams(pop_size=8, max_iter=2), rng=np.random.default_rng(0))
 
 
 def _warm_up(planners: list[str]) -> None:
@@ -246,7 +394,7 @@ def time_vs_size_png(report: ScaleReport) -> bytes:
     fig = _figure((6, 4))
     ax = fig.subplots()
     sizes = sorted(report.table)
-    for p in report.settings.planners:
+    for p in report.settings.planners if sizes else ():  # terrain rows only: an empty plot
         ax.plot(sizes, [report.table[n][p]["time_s"] for n in sizes], "o-", label=f"{p} plan time")
         if "first_solution_s" in report.table[sizes[0]][p]:
             ax.plot(sizes, [report.table[n][p]["first_solution_s"] for n in sizes], "s--",
