@@ -135,23 +135,18 @@ def link_fleet(path: Path, *, connect: str | None, fly: bool, force: bool, no_ve
 
 
 def _builtin_fleet(op, speedup: float):
-    """A fleet emulator on a free port in a thread of its own (its simulation must not
-    stall the links' loop), vehicles on the plan's launch points."""
+    """A fleet emulator on a free port in a thread of its own
+    (:func:`groundstation.pipeline.fleet.start_builtin_fleet`), vehicles on the plan's
+    launch points; yields its URL."""
     import contextlib
-    from dataclasses import replace
 
-    from sitl.emulator.config import config_for_scenario
-    from sitl.emulator.fleet import FleetEmulator, FleetEmulatorThread, fleet_configs
+    from groundstation.pipeline.fleet import start_builtin_fleet
 
     @contextlib.asynccontextmanager
     async def run():
-        base = config_for_scenario(op.scenario, speedup=speedup)
-        starts = [(float(v.waypoints[0][0]), float(v.waypoints[0][1])) for v in op.doc.vehicles]
-        cfgs = [replace(c, sysid=v.sysid) for c, v in
-                zip(fleet_configs(base, len(starts), launch_xy=starts), op.doc.vehicles, strict=True)]
-        th = FleetEmulatorThread(FleetEmulator(cfgs, "udpin:127.0.0.1:0", scenario=op.scenario)).start()
+        th, url = start_builtin_fleet(op, speedup=speedup)
         try:
-            yield f"udpout:127.0.0.1:{th.addresses[0][1]}"
+            yield url
         finally:
             th.stop()
 

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import asyncio
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
@@ -419,7 +420,253 @@ async def fly_fleet(links: dict[int, Any], fc: FleetCheck, *, time_scale: float 
     return FleetFlight(verdict=verdict, reports=reports)
 
 
+def start_builtin_fleet(op: OpenedFleet, *, speedup: float = 1.0, seed: int = 0) -> tuple[Any, str]:
+    """A fleet emulator for ``op`` on a free loopback port, in a thread of its own (its
+    simulation must not stall the links' loop), each vehicle on its launch point with
+    its plan's sysid: the started :class:`~sitl.emulator.fleet.FleetEmulatorThread` and
+    the URL to reach it."""
+    from sitl.emulator.config import config_for_scenario
+    from sitl.emulator.fleet import FleetEmulator, FleetEmulatorThread, fleet_configs
+
+    base = config_for_scenario(op.scenario, speedup=speedup)
+    starts = [(float(v.waypoints[0][0]), float(v.waypoints[0][1])) for v in op.doc.vehicles]
+    cfgs = [replace(c, sysid=v.sysid) for c, v in
+            zip(fleet_configs(base, len(starts), launch_xy=starts), op.doc.vehicles, strict=True)]
+    th = FleetEmulatorThread(FleetEmulator(cfgs, "udpin:127.0.0.1:0", scenario=op.scenario,
+                                           rng=np.random.default_rng(seed),
+                                           separation_m=op.doc.min_separation_m)).start()
+    return th, f"udpout:127.0.0.1:{th.addresses[0][1]}"
+
+
+# ----------------------------------------------------------------------------- the app's fleet
+def nearest_separations(positions: dict[int, np.ndarray | None]) -> dict[int, float]:
+    """Each vehicle's distance (m) to the nearest other vehicle whose position is known
+    (``nan`` when its own is unknown or it is alone)."""
+    known = {k: np.asarray(p, dtype=float) for k, p in positions.items() if p is not None}
+    out: dict[int, float] = {}
+    for k in positions:
+        if k not in known:
+            out[k] = math.nan
+            continue
+        d = [float(np.linalg.norm(known[k] - p)) for j, p in known.items() if j != k]
+        out[k] = min(d) if d else math.nan
+    return out
+
+
+@dataclass(frozen=True)
+class FleetRow:
+    """What the app's fleet table shows of one vehicle."""
+
+    sysid: int
+    name: str
+    connected: bool
+    link_ok: bool
+    armed: bool
+    mode: str
+    battery_pct: float
+    current: int
+    total: int
+    nearest_m: float
+    position: np.ndarray | None
+
+
+class FleetSession:
+    """The app's fleet: one link per vehicle of a fleet plan (to ``url``, or to a built-in
+    fleet emulator), the fleet's check, and every action through the fleet gate or, for
+    one vehicle, through the same pipeline functions as the single vehicle's
+    (:func:`groundstation.pipeline.vehicle.command`, ``start``).
+
+    Coroutines run on the app's asyncio loop; link errors propagate as
+    :class:`groundstation.link.LinkError`, refusals as :class:`Refused`.
+    """
+
+    def __init__(self, fleet: OpenedFleet, *, url: str | None = None, speedup: float = 1.0, seed: int = 0,
+                 limits: GateLimits | None = None, connect_timeout_s: float = 10.0) -> None:
+        self.fleet = fleet
+        self.requested_url = url
+        self.url = url or ""
+        self.speedup = speedup
+        self.seed = seed
+        self.limits = limits or GateLimits()
+        self.connect_timeout_s = connect_timeout_s
+        self.links: dict[int, Any] = {}
+        self.emulator: Any = None  # sitl.emulator.fleet.FleetEmulatorThread
+        self.check: FleetCheck | None = None
+        self.uploaded = False
+        self._launches: list[asyncio.Task] = []
+
+    @property
+    def sysids(self) -> tuple[int, ...]:
+        return tuple(v.sysid for v in self.fleet.doc.vehicles)
+
+    @property
+    def connected(self) -> bool:
+        return bool(self.links)
+
+    @property
+    def armed(self) -> bool:
+        return any(v.telemetry.status.armed for v in self.links.values())
+
+    @property
+    def time_scale(self) -> float:
+        """Wall seconds per plan second of the launch times: 1 on real vehicles, 1/speedup
+        on the built-in emulator (which runs that much faster)."""
+        return 1.0 if self.requested_url else 1.0 / self.speedup
+
+    def run_check(self, *, rng: np.random.Generator | None = None) -> FleetCheck:
+        """The fleet's check (separation, timing, every mission alone): CPU work, for a thread."""
+        self.check = check_fleet(self.fleet, rng=rng if rng is not None else np.random.default_rng(self.seed))
+        return self.check
+
+    # -- lifecycle --------------------------------------------------------------------
+    async def connect(self) -> str:
+        if self.connected:
+            return self.url
+        if self.requested_url is None:
+            self.emulator, self.url = await asyncio.to_thread(start_builtin_fleet, self.fleet, speedup=self.speedup,
+                                                              seed=self.seed)
+        try:
+            self.links = await connect_fleet(self.url, self.sysids, timeout_s=self.connect_timeout_s)
+        except BaseException:
+            self._stop_emulator()
+            raise
+        return self.url
+
+    def _stop_emulator(self) -> None:
+        if self.emulator is not None:
+            self.emulator.stop()
+        self.emulator = None
+        if self.requested_url is None:
+            self.url = ""
+
+    async def close(self) -> None:
+        for t in self._launches:
+            t.cancel()
+        self._launches.clear()
+        links, self.links = self.links, {}
+        for v in links.values():
+            await v.close()
+        self._stop_emulator()
+        self.uploaded = False
+
+    def _need(self, sysid: int | None = None) -> Any:
+        from groundstation.link.errors import LinkError
+
+        if not self.links:
+            raise LinkError("not connected (press c to connect)")
+        if sysid is not None and sysid not in self.links:
+            raise PipelineError(f"no vehicle with sysid {sysid} in this fleet")
+        return self.links if sysid is None else self.links[sysid]
+
+    def _need_check(self) -> FleetCheck:
+        if self.check is None:
+            raise PipelineError("the fleet is not checked yet (it is checked when opened)")
+        return self.check
+
+    # -- state ------------------------------------------------------------------------
+    def positions(self) -> dict[int, np.ndarray | None]:
+        """Each vehicle's position in the scenario's local ENU frame (m), if known."""
+        from missions.convert import geodetic_to_enu
+
+        home = self.fleet.scenario.home
+        out: dict[int, np.ndarray | None] = {}
+        for sid in self.sysids:
+            link = self.links.get(sid)
+            p = link.telemetry.status.position if link is not None else None
+            out[sid] = (None if p is None else
+                        np.asarray(geodetic_to_enu(home, p.lat_deg, p.lon_deg, p.alt_amsl_m), dtype=float).reshape(3))
+        return out
+
+    def rows(self) -> list[FleetRow]:
+        pos = self.positions()
+        near = nearest_separations(pos)
+        out = []
+        for v in self.fleet.doc.vehicles:
+            link = self.links.get(v.sysid)
+            st = link.telemetry.status if link is not None else None
+            bat = st.battery.remaining_pct if st is not None and st.battery is not None else math.nan
+            chk = self.check.checks[self.fleet.index(v.sysid)] if self.check is not None and self.check.checks \
+                else None
+            total = len(chk.mission.items) if chk is not None else 0
+            out.append(FleetRow(sysid=v.sysid, name=v.name, connected=link is not None,
+                                link_ok=bool(st is not None and st.link_ok), armed=bool(st is not None and st.armed),
+                                mode=st.mode if st is not None else "", battery_pct=bat,
+                                current=st.mission.current if st is not None else 0, total=total,
+                                nearest_m=near[v.sysid], position=pos[v.sysid]))
+        return out
+
+    # -- actions ----------------------------------------------------------------------
+    async def upload_verdict(self) -> Verdict:
+        """What the fleet gate says to uploading every mission now (no upload)."""
+        from groundstation.pipeline.vehicle import vehicle_facts
+
+        links = self._need()
+        facts = {sid: await vehicle_facts(v) for sid, v in links.items()}
+        return fleet_gate(self._need_check(), stage="upload", vehicles=facts, limits=self.limits)
+
+    async def upload(self, *, force: bool = False) -> Verdict:
+        """Every mission to its vehicle (the fleet gate first; each verified by read-back)."""
+        verdict = await upload_fleet(self._need(), self._need_check(), force=force, limits=self.limits)
+        self.uploaded = True
+        return verdict
+
+    async def start_verdict(self, sysid: int) -> Verdict:
+        """The gate at ``start`` for one vehicle: its mission read back, its state now."""
+        from groundstation.pipeline.vehicle import start_verdict
+
+        fc = self._need_check()
+        return await start_verdict(self._need(sysid), fc.checks[self.fleet.index(sysid)], limits=self.limits)
+
+    async def start(self, *, force: bool = False,
+                    on_launch: Callable[[int, str, bool], None] | None = None) -> list[str]:
+        """Start every vehicle at its launch time (from now, scaled by :attr:`time_scale`),
+        each through the gate at ``start`` (asked of all before the first is armed, and
+        again at each launch); the fleet's own reasons (separation, timing) are final.
+        Returns a line per vehicle; ``on_launch(sysid, message, failed)`` hears each launch."""
+        from groundstation.pipeline.errors import Refused
+        from groundstation.pipeline.vehicle import start
+
+        fc = self._need_check()
+        links = self._need()
+        verdict = fleet_gate(fc, stage="upload", limits=self.limits, force=force)
+        if not verdict.allowed:
+            raise Refused(verdict)
+        for sid in self.sysids:  # every vehicle's gate before the first is armed
+            v = await self.start_verdict(sid)
+            if not (v.ok or (force and v.allowed)):
+                raise Refused(v)
+        loop = asyncio.get_running_loop()
+        t0 = loop.time()
+
+        async def launch(pv: PlannedVehicle, chk: MissionCheck) -> None:
+            await asyncio.sleep(max(0.0, t0 + pv.launch_s * self.time_scale - loop.time()))
+            try:
+                await start(links[pv.sysid], chk, force=force, limits=self.limits)
+            except Refused as e:
+                msg, failed = f"{pv.name}: {e.verdict.refusal()}", True
+            except Exception as e:  # a lost link: reported, the other launches go on
+                msg, failed = f"{pv.name}: start failed: {type(e).__name__}: {e}", True
+            else:
+                msg, failed = f"{pv.name} (sysid {pv.sysid}) started", False
+            if on_launch is not None:
+                on_launch(pv.sysid, msg, failed)
+
+        lines = []
+        for pv, chk in zip(self.fleet.doc.vehicles, fc.checks, strict=True):
+            self._launches.append(asyncio.ensure_future(launch(pv, chk)))
+            lines.append(f"{pv.name} (sysid {pv.sysid}) starts at +{pv.launch_s:.1f} s")
+        return lines
+
+    async def command(self, sysid: int, what: str, seq: int | None = None) -> str:
+        """An in-flight command to one vehicle (:func:`groundstation.pipeline.vehicle.command`)."""
+        from groundstation.pipeline.vehicle import command
+
+        name = self.fleet.doc.vehicles[self.fleet.index(sysid)].name
+        return f"{name}: " + await command(self._need(sysid), what, seq)
+
+
 __all__ = ["FleetCheck", "OpenedFleet", "TIMING_TOLERANCE_S", "check_fleet", "fleet_gate", "fleet_params", "flown",
            "is_fleet_plan_file", "load_fleet", "make_timing", "open_fleet_plan", "plan_document", "plan_summary",
            "planned_tracks", "run_fleet_plan", "run_fleet_verify", "separation_reason", "summary_text",
-           "timing_reason", "write_fleet_plan", "FleetFlight", "connect_fleet", "upload_fleet", "fly_fleet"]
+           "timing_reason", "write_fleet_plan", "FleetFlight", "connect_fleet", "upload_fleet", "fly_fleet", "FleetRow", "FleetSession",
+           "nearest_separations", "start_builtin_fleet"]

@@ -89,11 +89,15 @@ class UavplanApp(App[None]):
 
         if isinstance(self.screen, ConfirmScreen) and getattr(self.screen, "quitting", False):
             return  # asked already
+        fleet_armed = any(getattr(s, "fleet_armed", False) for s in self.screen_stack)  # screens/fleet.py
         if self.session.armed:
             st = self.session.status
             mode = st.mode if st is not None else "?"
             question = (f"The vehicle is armed ({mode}). Quit anyway? The link closes and "
                         "the vehicle is left to its own failsafe (usually RTL on link loss).")
+        elif fleet_armed:
+            question = ("Vehicles of the fleet are armed. Quit anyway? The links close and each "
+                        "vehicle is left to its own failsafe (usually RTL on link loss).")
         else:
             plans = sum(len(getattr(s, "results", ())) for s in self.screen_stack)
             if not plans:  # nothing to lose
@@ -105,7 +109,7 @@ class UavplanApp(App[None]):
             if yes:
                 self.exit()
 
-        dialog = ConfirmScreen(question, danger=self.session.armed)
+        dialog = ConfirmScreen(question, danger=self.session.armed or fleet_armed)
         dialog.quitting = True  # type: ignore[attr-defined]
         self.push_screen(dialog, answer)
 
@@ -136,9 +140,13 @@ class UavplanApp(App[None]):
         return self.screen if isinstance(self.screen, ScenarioScreen) else None
 
     def open_ref(self, ref: str, *, against: Any = None) -> bool:
-        """Open a scenario or file; on a scenario screen a path/mission file joins its map."""
+        """Open a scenario or file; on a scenario screen a path/mission file joins its map;
+        a fleet plan opens the fleet screen."""
+        from groundstation.pipeline.fleet import is_fleet_plan_file
         from groundstation.tui.screens.scenario import ScenarioScreen
 
+        if is_fleet_plan_file(ref):
+            return self.open_fleet(ref)
         cur = self.current_scenario_screen()
         if against is None and cur is not None and opening.file_kind(ref) in ("path", "mission", "file") \
                 and not ref.endswith(".toml"):
@@ -163,6 +171,26 @@ class UavplanApp(App[None]):
         self.push_screen(ScenarioScreen(opened))
         if opened.note:
             self.notify(f"opened {Path(ref).name}: {opened.note}")
+        return True
+
+    def open_fleet(self, ref: str) -> bool:
+        """A fleet plan on the fleet screen (:mod:`groundstation.tui.screens.fleet`), its
+        vehicles at ``--connect`` or on the built-in fleet emulator."""
+        from groundstation.pipeline.fleet import open_fleet_plan
+        from groundstation.tui.screens.fleet import FleetScreen
+
+        try:
+            op = open_fleet_plan(ref)
+        except PipelineError as e:
+            self.notify(str(e), title="cannot open", severity="error", timeout=8)
+            return False
+        except Exception as e:  # never crash on a file
+            self.notify(f"{ref}: {type(e).__name__}: {e}", title="cannot open", severity="error", timeout=8)
+            return False
+        while len(self.screen_stack) > 2:
+            self.pop_screen()
+        s = self.session
+        self.push_screen(FleetScreen(op, url=s.requested_url, speedup=s.speedup, seed=s.seed))
         return True
 
     def action_open_file(self) -> None:
