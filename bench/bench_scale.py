@@ -5,19 +5,26 @@ A short form of ``uavplan bench scale`` (``groundstation.experiments.scale``) fo
 20``). BIT* gets twice FPAPF's time on the same field; both times are wall-clock
 ``PlanResult.runtime_s`` measured alternately in this process, so the ratios hold on a
 busy machine. Also the k-d tree index against brute force on the same query (cylinder
-clearance of a swarm's samples on the 1,000-cylinder field).
+clearance of a swarm's samples on the 1,000-cylinder field). And the terrain rows: a 20 km
+route over a synthetic DEM of 25 million cells (``--terrain 5000``), 3 plans at the
+paper's budget with the terrain default planner, against the issue's 5 s.
 """
 
 from __future__ import annotations
 
 import dataclasses
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from bench import Row, best_time
 
+if TYPE_CHECKING:
+    from groundstation.experiments.scale import ScaleReport
+
 SIZES = (100, 1000)
 SEEDS = 3
+TERRAIN_SIDE = 5000  # 25 million cells of 5 m
 
 
 def _index_rows() -> list[Row]:
@@ -39,7 +46,8 @@ def _index_rows() -> list[Row]:
 def run() -> list[Row]:
     from groundstation.experiments.scale import ScaleSettings, run_scale
 
-    rep = run_scale(ScaleSettings(sizes=SIZES, seeds=SEEDS, planners=("fpapf", "bitstar")))
+    rep = run_scale(ScaleSettings(sizes=SIZES, seeds=SEEDS, planners=("fpapf", "bitstar"),
+                                  terrain_cells=TERRAIN_SIDE))
     rows: list[Row] = []
     for n in SIZES:
         f, b = rep.table[n]["fpapf"], rep.table[n]["bitstar"]
@@ -56,4 +64,19 @@ def run() -> list[Row]:
     a, z = rep.table[SIZES[0]]["fpapf"]["time_per_m_ms"], rep.table[SIZES[-1]]["fpapf"]["time_per_m_ms"]
     rows.append(Row(bench="scale", name=f"fpapf time per metre n={SIZES[-1]}", value=z, unit="ms/m", baseline=a,
                     baseline_name=f"n={SIZES[0]}", target="ratio <= 2"))
-    return rows + _index_rows()
+    return rows + _terrain_rows(rep) + _index_rows()
+
+
+def _terrain_rows(rep: ScaleReport) -> list[Row]:
+    from groundstation.experiments.scale import TERRAIN_TARGET_S
+
+    assert rep.terrain is not None
+    dem = rep.terrain["dem"]
+    rows = []
+    for p, c in rep.terrain["table"].items():
+        what = f"{dem['route_m'] / 1000:g} km over {dem['cells'] / 1e6:g} M DEM cells"
+        rows += [Row(bench="scale", name=f"terrain {p} plan time, {what}", value=c["time_s"], unit="s",
+                     target=f"<= {TERRAIN_TARGET_S:g} s, exact",
+                     note=f"{c['successes']}/{c['runs']} exact, worst {c['time_max_s']:.2f} s, "
+                          f"{c['time_per_m_ms']:.3f} ms/m, peak RSS {c['peak_rss_mb']:.0f} MB (with the mapped raster)")]
+    return rows
