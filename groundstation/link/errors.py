@@ -45,6 +45,11 @@ class MissionVerifyError(MissionError):
     """The mission read back from the vehicle differs from the one uploaded."""
 
 
+class MissionTakenOverError(MissionVerifyError):
+    """The vehicle holds another station's list, not ours: a second ground station's upload
+    took over (our transfer saw traffic of another one, or the list shares no item with ours)."""
+
+
 class MissionAckError(MissionError):
     """The vehicle answered with a MISSION_ACK error code (MAV_MISSION_RESULT).
 

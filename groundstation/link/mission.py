@@ -9,6 +9,7 @@ upload whose final MISSION_ACK was lost.
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import math
 import time
 from collections.abc import Callable, Sequence
@@ -21,7 +22,9 @@ from groundstation.link.connection import Connection
 from groundstation.link.errors import (
     LinkLostError,
     MissionCancelledError,
+    MissionDeniedError,
     MissionError,
+    MissionTakenOverError,
     MissionTimeoutError,
     MissionVerifyError,
 )
@@ -178,11 +181,27 @@ class MissionClient:
         sent = list(items)
         if mission_type == MissionType.MISSION and self.conn.mission_seq_offset:
             sent = [_home_slot(items), *sent]  # ArduPilot overwrites seq 0 with its home
+        foreign = 0
+        name = type_name(mission_type)
         for attempt in range(self.restarts + 1):
             fsm = Upload(sent, mission_type=mission_type, target=self._target(),
                          timeouts=self.timeouts)
             try:
-                await self._run(fsm, progress)
+                try:
+                    await self._run(fsm, progress)
+                finally:
+                    foreign += fsm.foreign
+            except MissionDeniedError as e:
+                if fsm.last_sent >= 0:
+                    raise
+                # Refused on MISSION_COUNT: the vehicle serves one transfer at a time and
+                # one is under way (see sitl.emulator.mission.MissionServer._busy).
+                whose = ("another ground station's" if attempt == 0
+                         else "our stalled first attempt or another ground station's")
+                raise MissionDeniedError(
+                    f"{name} upload refused: the vehicle is receiving {whose} {name} upload "
+                    f"and did not take this one; its answer to MISSION_COUNT {fsm.count}",
+                    e.code) from None
             except (MissionTimeoutError, MissionCancelledError) as e:
                 retries += fsm.retries_used
                 if fsm.unconfirmed and verify:
@@ -191,6 +210,7 @@ class MissionClient:
                 # A transfer that was progressing and then stalled on a lossy link is
                 # started over (the vehicle keeps its old list until one completes).
                 if attempt < self.restarts and fsm.highest >= 0:
+                    self._abandon(fsm)
                     continue
                 keep = (f"{'; gave up after 2 tries' if attempt else ''}; the vehicle keeps "
                         f"its previous {type_name(mission_type)}")
@@ -212,9 +232,20 @@ class MissionClient:
                     "download it to check") from None
             diff = compare_missions(items, got, mission_type=mission_type)
             if diff is not None:
+                # Once more: a second station's upload may have completed during ours.
+                again = await self.download(mission_type=mission_type)
+                if compare_missions(again, got, mission_type=mission_type) is not None:
+                    foreign += 1  # the vehicle's list changed while we read it
+                got = again
+                diff = compare_missions(items, got, mission_type=mission_type)
+            if diff is not None:
+                if foreign or not _shares_an_item(items, got, mission_type):
+                    raise MissionTakenOverError(
+                        f"another ground station's upload took over: the vehicle holds a "
+                        f"different {name} ({len(got)} items), not this one ({diff}); "
+                        "download it to see what it would fly")
                 what = "upload not acknowledged and read-back" if not acked else "read-back"
                 # the transfer completed: the vehicle dropped its previous list for this one
-                name = type_name(mission_type)
                 raise MissionVerifyError(f"{name} {what} failed: {diff}; the vehicle now holds "
                                          f"that differing {name}, not its previous one: upload "
                                          "again before starting")
@@ -222,6 +253,13 @@ class MissionClient:
         return UploadReport(mission_type=int(mission_type), count=len(items), verified=verify,
                             acked=acked, retries=retries, upload_s=t1 - t0,
                             verify_s=t2 - t1)
+
+    def _abandon(self, fsm: Upload) -> None:
+        """Tell the vehicle we gave up on ``fsm`` (MISSION_ACK OPERATION_CANCELLED, the
+        protocol's cancel), so the restart's MISSION_COUNT finds it idle, not busy."""
+        with contextlib.suppress(OSError):
+            self.conn.send_all([mavlink.MAVLink_mission_ack_message(
+                fsm.target[0], fsm.target[1], mavlink.MAV_MISSION_OPERATION_CANCELLED, fsm.mission_type)])
 
     async def download(self, *, mission_type: int = MissionType.MISSION,
                        progress: Progress | None = None) -> list[MissionItem]:
@@ -264,6 +302,14 @@ class MissionClient:
             if items is not None:
                 reports.append(await self.upload(items, mission_type=mtype, verify=verify))
         return reports
+
+
+def _shares_an_item(sent: Sequence[MissionItem], got: Sequence[MissionItem], mission_type: int) -> bool:
+    """Whether any item of ``got`` equals ours at its seq (a list altered on board keeps
+    most of ours; another station's mission shares none, or only a takeoff at home)."""
+    same = [i for i, (a, b) in enumerate(zip(sent, got, strict=False))
+            if replace(a, seq=i, mission_type=int(mission_type)).same_as(b)]
+    return any(i > 0 for i in same) or (len(sent) == 1 and bool(same))
 
 
 def _home_slot(items: Sequence[MissionItem]) -> MissionItem:

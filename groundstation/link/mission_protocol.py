@@ -129,6 +129,9 @@ class Upload(Transfer):
         self.highest = -1  # highest seq requested so far
         self.last_sent = -1
         self.unconfirmed = False
+        #: messages that answer another transfer with our ids (a second ground station with
+        #: the same sysid/compid hears the vehicle's requests and ACKs to it as ours)
+        self.foreign = 0
 
     def _count_msg(self) -> Message:
         return mavlink.MAVLink_mission_count_message(self.target[0], self.target[1], self.count,
@@ -148,6 +151,12 @@ class Upload(Transfer):
             seq = int(msg.seq)
             if not 0 <= seq < self.count:
                 return []  # a request from a stale transfer; the vehicle will re-ask
+            if seq > self.highest + 1:
+                # The vehicle asks for seq 0 first and then for one past what it holds:
+                # nothing we sent leads to this request. Answering it would put our item
+                # into someone else's transfer (a mix of two missions).
+                self.foreign += 1
+                return []
             if seq > self.highest:
                 self.highest, self.attempts = seq, 0  # progress resets the retry budget
             self.state = "items"
@@ -164,6 +173,11 @@ class Upload(Transfer):
                 # an earlier one is a duplicate or a left-over of a previous transfer.
                 if self.highest == self.count - 1:
                     self._finish()
+                return []
+            if msg.type == mavlink.MAV_MISSION_DENIED and self.state == "items":
+                # DENIED answers a MISSION_COUNT (PX4, ArduPilot: "busy"); once the vehicle
+                # requests our items it is another station's COUNT being refused.
+                self.foreign += 1
                 return []
             where = (f"at item {self.last_sent} of {self.count}" if self.last_sent >= 0
                      else f"on MISSION_COUNT {self.count}")

@@ -16,6 +16,12 @@ Protocol (https://mavlink.io/en/services/mission.html), one store per mission ty
   is answered on its own (any order, several at once, repeats), past the end with
   MISSION_ACK INVALID_SEQUENCE.
 * MISSION_CLEAR_ALL, MISSION_SET_CURRENT.
+
+One upload at a time (as PX4 and ArduPilot serve it, see ``MissionServer._busy``): a
+MISSION_COUNT from another sysid/compid during an upload, or from the same one after its
+first item, is answered MISSION_ACK DENIED and the upload under way goes on. A repeated
+item that differs from the one stored for its seq means two senders share one sysid/compid
+(two ground stations with the same ids): the upload is cancelled, the old store kept.
 """
 
 from __future__ import annotations
@@ -191,8 +197,8 @@ class MissionServer:
         if mtype not in self.stores:
             return [self._ack(src, mav.MAV_MISSION_UNSUPPORTED, mtype, link)]
         up = self._upload
-        if up is not None and up.partner != src:
-            return [self._ack(src, mav.MAV_MISSION_DENIED, mtype, link)]
+        if up is not None and (up.partner != src or up.expected > 0):
+            return self._busy(up, src, mtype, link)
         if msg.count > self.max_items:
             self._upload = None
             # as PX4 says why: the ACK code alone does not tell the capacity (50 chars max)
@@ -208,6 +214,32 @@ class MissionServer:
         self._completed = None
         return [self._request(self._upload, now)]
 
+    def _busy(self, up: _Upload, src: tuple[int, int], mtype: int, link: Hashable | None) -> list[Outgoing]:
+        """Refuse a MISSION_COUNT during an upload; the upload under way goes on.
+
+        One mission transaction at a time, as real autopilots serve it:
+
+        * PX4 (``MavlinkMissionManager::handle_mission_count``, src/modules/mavlink/
+          mavlink_mission.cpp): a MISSION_COUNT from another partner while receiving, or
+          over another MAVLink instance, is answered MAV_MISSION_ERROR to its sender; one
+          from the partner itself after items have arrived ("busy, already receiving seq
+          N") gets MAV_MISSION_ERROR and the STATUSTEXT "WPM: REJ. CMD: Busy", and the
+          transfer continues; before any item it is taken as a lost request (seq 0 again).
+        * ArduPilot (``MissionItemProtocol::handle_mission_count``, libraries/GCS_MAVLink/
+          MissionItemProtocol.cpp): another sysid/compid while receiving gets
+          MAV_MISSION_DENIED; the same one may restart.
+
+        Here: another partner, or the partner after its first item, gets
+        MAV_MISSION_DENIED (ArduPilot's code, PX4's rule) and a STATUSTEXT. A MISSION_COUNT
+        from the same sysid/compid mid-transfer is, more often than a confused sender, a
+        second ground station configured with the same ids (two ``uavplan upload`` at
+        once): restarting for it would mix its items into the transfer under way, as both
+        answer the same item requests.
+        """
+        self._statustext(mav.MAV_SEVERITY_CRITICAL,
+                         f"Mission upload busy: receiving item {up.expected}/{up.count}")
+        return [self._ack(src, mav.MAV_MISSION_DENIED, mtype, link)]
+
     def _on_item(self, msg, src, link, now) -> list[Outgoing]:
         mtype = int(getattr(msg, "mission_type", 0))
         up = self._upload
@@ -217,9 +249,18 @@ class MissionServer:
                 # our final ACK was lost and the sender repeats an item: ACK again
                 return [self._ack(src, mav.MAV_MISSION_ACCEPTED, mtype, link)]
             return []
+        item = message_to_item(msg)
+        if (mtype == up.mission_type and msg.seq < up.expected
+                and not item.same_as(up.items[msg.seq])):
+            # A repeat that differs from what arrived: two senders share the partner's
+            # sysid/compid and both answer our requests. Take neither (a mix of two lists
+            # is no one's mission); both see the cancel and the old store stays.
+            self._upload = None
+            self._statustext(mav.MAV_SEVERITY_CRITICAL,
+                             f"Mission upload cancelled: two senders for item {msg.seq}")
+            return [self._ack(src, mav.MAV_MISSION_OPERATION_CANCELLED, mtype, link)]
         if mtype != up.mission_type or msg.seq != up.expected:
             return [self._request(up, now)]  # duplicate / out of order: ask for what we need
-        item = message_to_item(msg)
         code = validate_item(item, mtype)
         if self.reject_item is not None and self.reject_item[0] == msg.seq:
             code = self.reject_item[1]

@@ -148,7 +148,9 @@ def test_upload_resends_last_item_on_item_timeout_and_stalls_with_seq():
     assert "after item 2 of 5" in str(up.error)
 
 
-@pytest.mark.parametrize("code", list(range(1, 16)))
+# DENIED (14) answers a MISSION_COUNT: mid-items it is another station's being refused
+# (tests/hardening/test_misleading_outcomes.py); its typing is tested on MISSION_COUNT there
+@pytest.mark.parametrize("code", [c for c in range(1, 16) if c != mavlink.MAV_MISSION_DENIED])
 def test_every_mission_ack_error_code_is_typed_and_named(code):
     up = Upload(make_items(3), target=VEHICLE, timeouts=TO)
     up.start(0.0)

@@ -28,9 +28,12 @@ async def test_a_differing_read_back_says_the_vehicle_now_holds_the_new_mission(
     srv = emu.missions
     answer = srv._on_request_list
 
-    def altered(msg, src, link, now):  # the vehicle stored item 2 with another altitude
+    done = []
+
+    def altered(msg, src, link, now):  # the vehicle stored item 2 with another altitude (once)
         store = list(srv.stores[int(MissionType.MISSION)])
-        if store:
+        if store and not done:
+            done.append(1)
             store[2] = replace(store[2], z=store[2].z + 7.0)
             srv.stores[int(MissionType.MISSION)] = tuple(store)
         return answer(msg, src, link, now)
@@ -47,6 +50,136 @@ async def test_a_differing_read_back_says_the_vehicle_now_holds_the_new_mission(
         assert "not its previous one" in msg
         held = srv.items()
         assert len(held) == 4 and held[2].z == pytest.approx(29.0)  # the new list, as altered
+    finally:
+        await v.close()
+        await emu.stop()
+
+
+# ----------------------------------------------------------------------------- two stations
+def mission(n: int, dz: float) -> list[MissionItem]:
+    return [MissionItem(seq=i, command=Cmd.NAV_WAYPOINT, frame=Frame.GLOBAL_RELATIVE_ALT,
+                        x=47.3977 + 1e-5 * i, y=8.5456 + 1e-5 * dz, z=20.0 + dz) for i in range(n)]
+
+
+async def _two_stations(same_ids: bool):
+    from groundstation.link import LinkConfig, MissionTimeouts
+
+    emu = emulator.Emulator(EmulatorConfig(item_timeout_s=0.05), ["udpin:127.0.0.1:0"],
+                            rng=np.random.default_rng(0))
+    await emu.start()
+    url = f"udpout:127.0.0.1:{emu.addresses[0][1]}"
+    t = MissionTimeouts().scaled(0.2)
+    vs = [await Vehicle.connect(url, timeout_s=20.0, mission_timeouts=t,
+                                config=LinkConfig(system_id=255 if same_ids else 255 - k, link_timeout_s=5.0))
+          for k in range(2)]
+    return emu, vs
+
+
+async def _wait(cond, what: str, deadline_s: float = 20.0) -> None:
+    import asyncio
+    import time
+
+    t_end = time.monotonic() + deadline_s
+    while not cond():
+        assert time.monotonic() < t_end, f"{what} within {deadline_s} s"
+        await asyncio.sleep(0.001)
+
+
+@pytest.mark.parametrize("same_ids", [True, False], ids=["same sysid-compid", "other sysid"])
+async def test_second_station_mid_upload_is_refused_and_the_first_verified(same_ids):
+    """The issue's case: two uploads at once both reported failure. The vehicle serves one
+    transfer at a time (PX4, ArduPilot): a MISSION_COUNT during an upload is answered DENIED.
+    The first station's upload completes and reads back intact; the second is refused in
+    one line naming what happened. With the same ids both hear every request: the second
+    must not answer the first's requests with its own items (a mix of two missions)."""
+    import asyncio
+
+    from groundstation.link.errors import MissionDeniedError
+
+    emu, (a, b) = await _two_stations(same_ids)
+    try:
+        ours, theirs = mission(200, 0.0), mission(150, 5.0)
+        first = asyncio.ensure_future(a.mission.upload(ours))
+        await _wait(lambda: (emu.missions.upload_progress or (0, 0))[0] >= 2, "the first upload under way")
+        with pytest.raises(MissionDeniedError) as e:
+            await b.mission.upload(theirs)
+        report = await first
+        assert report.verified and report.count == 200
+        msg = str(e.value)
+        assert "refused: the vehicle is receiving another ground station's mission upload" in msg, msg
+        assert "did not take this one" in msg and "\n" not in msg
+        held = emu.missions.items()
+        assert len(held) == 200 and all(h.same_as(o.with_seq(i)) for i, (h, o) in enumerate(zip(held, ours, strict=True)))
+    finally:
+        for v in (a, b):
+            await v.close()
+        await emu.stop()
+
+
+async def test_same_ids_at_the_same_instant_never_leave_a_mix_and_say_what_the_vehicle_holds():
+    """Both COUNTs before any item: both stations answer the vehicle's request for item 0.
+    The vehicle sees two different item 0 from one sysid/compid and cancels; whatever the
+    timing, each station's report matches what the vehicle holds afterwards: success only
+    with its own mission aboard, a failure never while its mission is aboard intact."""
+    import asyncio
+
+    from groundstation.experiments.reliability import classify
+    from groundstation.link.errors import LinkError
+
+    emu, (a, b) = await _two_stations(True)
+    try:
+        old = mission(5, 9.0)
+        emu.missions._replace(int(MissionType.MISSION), tuple(old))
+        for delay in (0.0, 0.0005, 0.002):
+            ours, theirs = mission(60, 0.0), mission(61, 5.0)
+
+            async def later(delay=delay, theirs=theirs):
+                await asyncio.sleep(delay)
+                return await b.mission.upload(theirs)
+
+            res = await asyncio.gather(a.mission.upload(ours), later(), return_exceptions=True)
+            held = classify(emu.missions.items(), {"a": ours, "b": theirs, "old": old})
+            assert held != "corrupt", f"delay {delay}: a mix of two missions aboard"
+            for k, (who, r) in enumerate(zip("ab", res, strict=True)):
+                if isinstance(r, BaseException):
+                    assert isinstance(r, LinkError), r
+                    assert held != who, f"{who} reported {r} with its mission aboard"
+                    assert "\n" not in str(r)
+                else:  # verified at the time: the other one's mission only if it came later
+                    ok_other = not isinstance(res[1 - k], BaseException)
+                    assert held == who or ok_other, f"{who} reported success, vehicle holds {held}"
+            await _wait(lambda: not emu.missions.uploading, "the vehicle idle again")
+    finally:
+        for v in (a, b):
+            await v.close()
+        await emu.stop()
+
+
+async def test_another_stations_mission_read_back_says_it_took_over():
+    """Our upload completed, then another station's completed before our read-back: the
+    list aboard shares no item with ours. Not 'item 3 differs' (as if ours were garbled) but
+    who: another ground station's upload took over."""
+    from groundstation.link.errors import MissionTakenOverError
+
+    emu = emulator.Emulator(EmulatorConfig(), ["udpin:127.0.0.1:0"], rng=np.random.default_rng(0))
+    await emu.start()
+    srv = emu.missions
+    answer = srv._on_request_list
+    other = mission(7, 5.0)
+
+    def theirs_landed(msg, src, link, now):
+        srv._replace(int(MissionType.MISSION), tuple(it.with_seq(i) for i, it in enumerate(other)))
+        return answer(msg, src, link, now)
+
+    v = await Vehicle.connect(f"udpout:127.0.0.1:{emu.addresses[0][1]}", timeout_s=20.0)
+    try:
+        srv._on_request_list = theirs_landed
+        with pytest.raises(MissionTakenOverError) as e:
+            await v.mission.upload(mission(4, 0.0))
+        msg = str(e.value)
+        assert msg.startswith("another ground station's upload took over: the vehicle holds a different "
+                              "mission (7 items), not this one"), msg
+        assert isinstance(e.value, MissionVerifyError)  # callers that catch the verify error still do
     finally:
         await v.close()
         await emu.stop()

@@ -142,14 +142,18 @@ def test_count_too_large_is_no_space_and_zero_clears():
     assert ack.type == mav.MAV_MISSION_ACCEPTED and s.items() == ()
 
 
-def test_other_partner_denied_during_upload_same_partner_restarts():
+def test_other_partner_denied_during_upload_same_partner_restarts_only_before_its_first_item():
     s = MissionServer()
     s.handle(ENC.mission_count_encode(1, 1, 3, 0), src=GCS, now=0.0)
+    assert only(s.handle(ENC.mission_count_encode(1, 1, 3, 0), src=GCS, now=0.0),
+                "MISSION_REQUEST_INT").seq == 0  # our request was lost: COUNT again
     s.handle(item_msg(wp(0)), src=GCS, now=0.0)
     ack = only(s.handle(ENC.mission_count_encode(1, 1, 2, 0), src=(200, 1), now=0.0), "MISSION_ACK")
     assert ack.type == mav.MAV_MISSION_DENIED and (ack.target_system, ack.target_component) == (200, 1)
-    assert only(s.handle(ENC.mission_count_encode(1, 1, 2, 0), src=GCS, now=0.0),
-                "MISSION_REQUEST_INT").seq == 0
+    # after an item, a COUNT with the partner's ids is busy too (PX4); the upload goes on
+    ack = only(s.handle(ENC.mission_count_encode(1, 1, 2, 0), src=GCS, now=0.0), "MISSION_ACK")
+    assert ack.type == mav.MAV_MISSION_DENIED
+    assert only(s.handle(item_msg(wp(1)), src=GCS, now=0.0), "MISSION_REQUEST_INT").seq == 2
 
 
 def test_lost_final_ack_is_repeated_when_last_item_is_resent():
