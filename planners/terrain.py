@@ -130,13 +130,14 @@ class PeakTerrain:
 
 
 def _bilinear(h: NDArray[Any], fc: FloatArray, fr: FloatArray,
-              corner: Callable[[NDArray[Any]], FloatArray] | None = None
-              ) -> tuple[FloatArray, tuple[FloatArray, ...], NDArray[np.bool_]]:
+              gather: Callable[[NDArray[np.intp], NDArray[np.intp]], FloatArray] | None = None
+              ) -> tuple[FloatArray, FloatArray, NDArray[np.bool_]]:
     """Bilinear heights of grid ``h`` (row = y) at fractional (column, row) indices,
-    clamped to the grid: ``(z, the four corner heights, non-finite index mask)``. Shared by
-    :class:`GridTerrain` and :class:`RasterTerrain`, which differ in what the edges and
-    nodata cells mean. ``corner`` maps gathered cell values to heights (the raster's
-    datum and nodata); only the query's corners are read, never the whole grid."""
+    clamped to the grid: ``(z, the four corner heights (4, ...), non-finite index mask)``.
+    Shared by :class:`GridTerrain` and :class:`RasterTerrain`, which differ in what the
+    edges and nodata cells mean. ``gather(i, j)`` returns the heights of cells ``(i, j)``,
+    ``(i, j + 1)``, ``(i + 1, j)``, ``(i + 1, j + 1)`` stacked (the raster applies its datum
+    and nodata there); only the query's corners are read, never the whole grid."""
     nr, nc = h.shape
     nonfinite = ~(np.isfinite(fc) & np.isfinite(fr))  # NaN/inf coordinates: the caller's NaN
     cc = np.clip(np.where(nonfinite, 0.0, fc), 0.0, nc - 1.0)
@@ -145,9 +146,10 @@ def _bilinear(h: NDArray[Any], fc: FloatArray, fr: FloatArray,
     i = np.minimum(np.floor(cr).astype(np.intp), nr - 2)
     tx = cc - j
     ty = cr - i
-    corners: tuple[FloatArray, ...] = (h[i, j], h[i, j + 1], h[i + 1, j], h[i + 1, j + 1])
-    if corner is not None:
-        corners = tuple(corner(c) for c in corners)
+    if gather is None:
+        corners = np.stack([h[i, j], h[i, j + 1], h[i + 1, j], h[i + 1, j + 1]])
+    else:
+        corners = gather(i, j)
     h00, h01, h10, h11 = corners
     with np.errstate(invalid="ignore"):  # inf corners (nodata as obstacle) times 0
         z = h00 * (1 - tx) * (1 - ty) + h01 * tx * (1 - ty) + h10 * (1 - tx) * ty + h11 * tx * ty
@@ -285,8 +287,11 @@ class RasterTerrain:
                 raise ValueError(f"{name} must be 'obstacle', 'clamp' or a height, got {v!r}")
         if self.nodata == "clamp":
             raise ValueError("nodata cannot be 'clamp'; use 'obstacle' or a fill height")
-        if c.flags.writeable:
-            c = c.view()  # a read-only view of the caller's array (the caller's stays writable)
+        if isinstance(c, np.memmap) or c.flags.writeable:
+            # a plain read-only view (of the map's pages, or of the caller's array, which
+            # stays writable): numpy.memmap's Python-level __getitem__ costs more than the
+            # gathers of a swarm's samples themselves
+            c = c.view(np.ndarray)
             c.setflags(write=False)
         object.__setattr__(self, "cells", c)
 
@@ -325,11 +330,22 @@ class RasterTerrain:
         dr = np.asarray(row, dtype=float) - self.origin_cell[1]
         return inv[0, 0] * dc + inv[0, 1] * dr, inv[1, 0] * dc + inv[1, 1] * dr
 
+    def _corners(self, i: NDArray[np.intp], j: NDArray[np.intp]) -> FloatArray:
+        """Local heights of the four corner cells of each query point, (4, ...): one
+        gather from the flat raster (a view of the memory map) and one datum/nodata pass."""
+        c = self.cells
+        nc = c.shape[1]
+        k = i * nc + j
+        idx = np.stack([k, k + 1, k + nc, k + nc + 1])
+        flat = c.reshape(-1) if c.flags.c_contiguous else None  # a view: no copy
+        raw = np.take(flat, idx) if flat is not None else c[idx // nc, idx % nc]
+        return self._heights_of(raw)
+
     def height(self, x: ArrayLike, y: ArrayLike) -> FloatArray:
         fc, fr = self.cell_of(x, y)
-        z, corners, nonfinite = _bilinear(self.cells, fc, fr, corner=self._heights_of)
+        z, corners, nonfinite = _bilinear(self.cells, fc, fr, gather=self._corners)
         # an infinite (nodata-as-obstacle) corner makes the whole cell an obstacle
-        bad = ~np.logical_and.reduce([np.isfinite(c) for c in corners])
+        bad = ~np.isfinite(corners).all(axis=0)
         if np.any(bad):
             z = np.where(bad, np.inf, z)
         if self.outside != "clamp":

@@ -155,7 +155,7 @@ def test_make_dem_tool(tmp_path, monkeypatch, capsys):
     assert e.value.code == 0
     capsys.readouterr()
     sc = load_scenario(scen)  # the DEM named relative to the scenario
-    assert sc.terrain.cells.shape == (1000, 1000) and isinstance(sc.terrain.cells, np.memmap)
+    assert sc.terrain.cells.shape == (1000, 1000) and isinstance(sc.terrain.cells.base, np.memmap)
     assert np.linalg.norm(np.subtract(sc.goal, sc.start)[:2]) == pytest.approx(4000, abs=0.01)
     for p in (sc.start, sc.goal):
         assert p[2] - float(sc.terrain_height(p[0], p[1])) == pytest.approx(150.0, abs=0.01)

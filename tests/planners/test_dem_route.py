@@ -42,7 +42,7 @@ def test_mid_size_dem_route_is_planned_exact_with_a_small_budget(tmp_path):
 @pytest.mark.slow  # writes a 100 MB GeoTIFF (25 million cells, ~3 s) and plans at the paper's budget
 def test_20_km_route_over_25_million_cells_in_5_s(tmp_path):
     sc = _route(tmp_path, 5000, 20_000.0)
-    assert sc.terrain.cells.size == 25_000_000 and isinstance(sc.terrain.cells, np.memmap)
+    assert sc.terrain.cells.size == 25_000_000 and isinstance(sc.terrain.cells.base, np.memmap)
     res = plan(sc, default_planner(sc), rng=np.random.default_rng(0))  # pop 50, 300 iterations
     _check_exact(sc, res)
     # the target is 5 s (measured in ``bench scale --terrain``); 2x for a busy CI machine
