@@ -164,6 +164,8 @@ async def test_a_safe_path_uploads_and_starts_after_one_confirmation(tmp_path, e
         assert not emu.status().armed, "nothing is armed before the operator says yes"
         await pilot.press("y")
         await wait_until(pilot, lambda: emu.status().armed, what=lambda: f"armed ({errors(app)})")
+        # the app knows from the next heartbeat (1 Hz): only then is Ctrl+Q's question the armed one
+        await wait_until(pilot, lambda: app.session.armed, what="the app sees the vehicle armed")
         # Ctrl+Q while armed asks first; n keeps the app running
         await pilot.press("ctrl+q")
         await wait_until(pilot, lambda: dialog_up(app), what="quit confirmation")
