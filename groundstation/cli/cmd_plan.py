@@ -71,7 +71,7 @@ def plan_cmd(
     plot: Annotated[Path | None, typer.Option("--plot", help="write a 3D PNG of the path")] = None,
     rerun: RerunOpt = None,
     rerun_spawn: RerunSpawnOpt = False,
-    fleet: Annotated[Path | None, typer.Option("--fleet", help="fleet file (TOML): plan and deconflict every vehicle; --out writes the fleet plan")] = None,
+    fleet: Annotated[Path | None, typer.Option("--fleet", help="fleet file (TOML), or a scenario file with a [fleet] table: plan and deconflict every vehicle; --out writes the fleet plan")] = None,
     strategy: Annotated[str | None, typer.Option("--strategy", help="with --fleet: layers (default) | delay | earliest")] = None,
     min_separation: Annotated[float | None, typer.Option("--min-separation", help="with --fleet: minimum separation m (default 5)")] = None,
 ) -> None:

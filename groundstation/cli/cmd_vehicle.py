@@ -42,7 +42,7 @@ def sitl_command(
                                  "behind the one endpoint, in one world."),
     port_per_vehicle: bool = typer.Option(False, "--port-per-vehicle", help="With --vehicles: each "
                                           "vehicle also on its own port (the endpoint's port + 1, + 2, ...)."),
-    fleet: str | None = typer.Option(None, "--fleet", help="Fleet plan or fleet file: one vehicle per "
+    fleet: str | None = typer.Option(None, "--fleet", help="Fleet plan, fleet file or scenario with a [fleet] table: one vehicle per "
                                      "entry (its sysid) on its launch point."),
 ) -> None:
     """Run an emulated vehicle on loopback UDP until Ctrl-C (MAVLink 2, MAVSDK/QGC/MAVProxy)."""
