@@ -414,6 +414,7 @@ def _fly(file: Path, *, connect: str | None, signing_key: str | None, no_verify:
     last = [0.0]
     verdicts: list[Any] = []
     replans: list[Any] = []
+    replan_hooks: list[Callable[[Any], None]] = []  # the Rerun recording's, when recording
 
     def show(s: VehicleStatus) -> None:
         for cb in extra:
@@ -456,6 +457,8 @@ def _fly(file: Path, *, connect: str | None, signing_key: str | None, no_verify:
 
                 def on_record(r: Any) -> None:
                     replans.append(r)
+                    for hook in replan_hooks:
+                        hook(r)
                     typer.echo(f"\nfly: {printable(r.line())}", err=True)
 
                 rep, _ = await fly_replanning(
@@ -474,6 +477,10 @@ def _fly(file: Path, *, connect: str | None, signing_key: str | None, no_verify:
                 rec.log_scene(src.scenario)
             rec.log_mission(src.mission, scenario=src.scenario)
             link_log = rec.link_listener(scenario=src.scenario, home=src.mission.home)
+            if replan is not None:  # each replan: cause, timings, both routes, what was known
+                from groundstation.rerun_log.replan import ReplanLogger
+
+                replan_hooks.append(ReplanLogger(rec.stream, root=src.scenario.name if src.scenario else ""))
             extra.append(link_log)
         try:
             rep = _run(file, go)

@@ -59,6 +59,10 @@ class ReplanRecord:
     upload_s: float
     old_route: FloatArray
     new_route: FloatArray | None
+    #: what was known when the replan started (the map's known obstacles)
+    known_zones: tuple[Any, ...] = ()  # groundstation.replan.knowledge.KnownZone
+    known_tracks: tuple[Any, ...] = ()  # groundstation.replan.knowledge.Track
+    conflict_point: tuple[float, float, float] | None = None  # where the old route met it
 
     @property
     def latency_wall_s(self) -> float:
@@ -196,7 +200,7 @@ class ReplanMonitor:
                     await self.vehicle.action.hold()
                 self.holding, self._hold_cause = True, c
                 self._record("hold", cause, out.reason, "", reveal_w, reveal_s, detect, nan, nan, out, 0.0,
-                             remaining, None)
+                             remaining, None, c)
             return
         t0 = time.monotonic()
         items = list(out.check.mission.items)
@@ -217,7 +221,7 @@ class ReplanMonitor:
                     await self.vehicle.action.hold()
                 self.holding, self._hold_cause = True, c
             self._record("failed", cause, f"upload: {e}", out.how, reveal_w, reveal_s, detect, nan, nan, out,
-                         time.monotonic() - t0, remaining, out.path)
+                         time.monotonic() - t0, remaining, out.path, c)
             return
         finally:
             self._uploading = False
@@ -226,7 +230,7 @@ class ReplanMonitor:
         self._last_replan_sim = now_sim
         self.holding, self._hold_cause = False, None
         self._record("resumed" if resume else "replanned", cause, "", out.how, reveal_w, reveal_s, detect,
-                     accepted, self.knowledge.sim_now(accepted), out, accepted - t0, remaining, out.path)
+                     accepted, self.knowledge.sim_now(accepted), out, accepted - t0, remaining, out.path, c)
 
     def _first_clear_item(self, first_seq: int) -> int | None:
         """The first item from ``first_seq`` on that the vehicle, where it is now, reaches
@@ -254,11 +258,13 @@ class ReplanMonitor:
 
     def _record(self, outcome: str, cause: str, reason: str, how: str, reveal_w: float, reveal_s: float,
                 detect: float, acc_w: float, acc_s: float, out: Any, upload_s: float, old: FloatArray,
-                new: FloatArray | None) -> None:
+                new: FloatArray | None, conflict: Conflict | None = None) -> None:
         rec = ReplanRecord(outcome=outcome, cause=cause, reason=reason, how=how, reveal_wall_s=reveal_w,
                            reveal_sim_s=reveal_s, detect_wall_s=detect, accepted_wall_s=acc_w,
                            accepted_sim_s=acc_s, plan_s=out.plan_s, gate_s=out.gate_s, upload_s=upload_s,
-                           old_route=old, new_route=new)
+                           old_route=old, new_route=new, known_zones=tuple(self.knowledge.zones.values()),
+                           known_tracks=tuple(self.knowledge.tracks.values()),
+                           conflict_point=conflict.point if conflict is not None else None)
         self.records.append(rec)
         if self.on_record is not None:
             self.on_record(rec)

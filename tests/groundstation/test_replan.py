@@ -269,3 +269,41 @@ def test_replan_goes_around_a_known_zone_and_refuses_when_the_goal_is_walled_in(
     out = replan(st, kn, now_sim=0.0, vehicle_pos=pos, remaining=remaining, conflict=c, params=p, lead_s=3.0,
                  lands=True, rng=np.random.default_rng(1))
     assert not out.ok and out.path is None and out.reason
+
+
+def test_a_replan_is_recorded_in_rerun_with_its_routes_conflict_and_what_was_known(tmp_path):
+    import uuid
+
+    import rerun as rr
+    from rerun.chunk import RrdReader
+
+    from groundstation.replan.monitor import ReplanRecord
+    from groundstation.rerun_log.replan import ReplanLogger
+
+    zone = KnownZone(ident=1, zone=TimedZone(kind="cylinder", center=(50.0, 50.0, 0.0), radius=8.0, height=40.0),
+                     sim_s=3.0, wall_s=1.0)
+    track = Track(icao=0xA00001, callsign="OBST1", pos=np.array([10.0, 60.0, 20.0]), vel=np.array([1.0, 0.0, 0.0]),
+                  sim_s=3.0, wall_s=1.0)
+    common = dict(cause="zone 1 in 5.0 s near (50, 42, 20)", reveal_wall_s=1.0, reveal_sim_s=3.0, detect_wall_s=1.1,
+                  plan_s=0.2, gate_s=0.05, old_route=_straight(), known_zones=(zone,), known_tracks=(track,),
+                  conflict_point=(0.0, 42.0, 20.0))
+    ok = ReplanRecord(outcome="replanned", reason="", how="detour", accepted_wall_s=1.4, accepted_sim_s=3.4,
+                      upload_s=0.05, new_route=np.array([[0.0, 0.0, 20.0], [-20.0, 50.0, 20.0], [0.0, 100.0, 20.0]]),
+                      **common)
+    held = ReplanRecord(outcome="hold", reason="goal: no path", how="", accepted_wall_s=float("nan"),
+                        accepted_sim_s=float("nan"), upload_s=0.0, new_route=None, **common)
+    path = tmp_path / "replan.rrd"
+    stream = rr.RecordingStream("uavplan-test", recording_id=uuid.uuid4())
+    stream.save(path)
+    log = ReplanLogger(stream, root="env3-popup")
+    log(ok)
+    log(held)
+    stream.flush()
+    stream.disconnect()
+    rows: dict[str, int] = {}
+    for ch in RrdReader(path).stream().to_chunks():
+        rows[ch.entity_path.lstrip("/")] = rows.get(ch.entity_path.lstrip("/"), 0) + ch.num_rows
+    base = "env3-popup/link/replan/"
+    for child in ("old_route", "new_route", "conflict", "known/zones", "known/traffic", "latency_wall_s", "events"):
+        assert rows.get(base + child, 0) >= 1, (child, sorted(rows))
+    assert rows[base + "events"] == 2 and rows[base + "latency_wall_s"] == 1  # a hold has no latency
