@@ -35,6 +35,11 @@ import pymap3d
 from planners.scenario import Home
 from planners.terrain import RasterTerrain
 
+#: Largest raster decoded into memory (compressed or otherwise not memory-mappable
+#: layouts): 1 GB, e.g. 250 million float32 cells. A memory-mapped raster costs no memory
+#: of its own and is bounded by its file.
+MAX_DECODED_BYTES = 2**30
+
 
 class DemError(ValueError):
     """The raster cannot be read or georeferenced."""
@@ -116,6 +121,10 @@ def _cells(tif: Any, page: Any, p: str, memory_map: bool) -> tuple[np.ndarray, b
         cells = np.memmap(p, dtype=page.dtype.newbyteorder(tif.byteorder), mode="r",
                           offset=int(page.dataoffsets[0]), shape=tuple(page.shape))
         return cells, True
+    if page.nbytes > MAX_DECODED_BYTES:  # a small compressed file may declare a huge raster
+        raise DemError(f"{p}: a {page.shape[0]:,} x {page.shape[1]:,} raster needs {page.nbytes / 1e9:.1f} GB "
+                       f"decoded, more than the {MAX_DECODED_BYTES / 1e9:.1f} GB allowed; store it uncompressed "
+                       "(e.g. gdal_translate -co COMPRESS=NONE) to have it memory-mapped")
     cells = page.asarray()
     cells.setflags(write=False)
     return cells, False

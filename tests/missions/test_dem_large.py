@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 import tifffile
 
-from missions.dem import place, raster_center_home, read_geotiff
+from missions.dem import DemError, place, raster_center_home, read_geotiff
 from missions.scenarios import load_scenario
 from missions.synthetic_dem import SyntheticDem, geotiff_tags, height_blocks, write_synthetic_dem
 from planners import terrain
@@ -166,3 +166,17 @@ def test_make_dem_tool(tmp_path, monkeypatch, capsys):
     err = capsys.readouterr().err
     assert e.value.code == 2 and "does not fit" in err and len(err.strip().splitlines()) == 1
     assert not (tmp_path / "e.tif").exists() and not (tmp_path / "e.toml").exists()
+
+
+def test_compressed_raster_beyond_the_decode_limit_is_refused(tmp_path, monkeypatch):
+    import missions.dem
+
+    s = SyntheticDem(side_cells=64, cell_m=10.0)
+    f = tmp_path / "z.tif"
+    tifffile.imwrite(f, np.vstack(list(height_blocks(s))), extratags=geotiff_tags(s), compression="zlib",
+                     metadata=None)
+    monkeypatch.setattr(missions.dem, "MAX_DECODED_BYTES", 64 * 64 * 4 - 1)
+    with pytest.raises(DemError, match="needs 0.0 GB decoded.*store it uncompressed"):
+        read_geotiff(f)
+    write_synthetic_dem(f, s)  # the same raster uncompressed is memory-mapped: no limit
+    assert read_geotiff(f).memory_mapped
