@@ -274,11 +274,26 @@ async def test_set_mode_in_each_autopilot_convention(autopilot):
         await v.action.start_mission()
         # deadlines, not pauses: generous, since a loaded machine delays the 1 Hz heartbeat
         await wait_for(lambda: emu.status().mode == "mission", 10.0)
+        # airborne first (10 m of the 20 m takeoff): the modes under test are the in-flight
+        # ones. Held on the ground, RTL touches down and disarms at once and "rtl" is never
+        # seen (the old intermittent failure: hold was sent as soon as the mode read "mission",
+        # sometimes before the climb began; ArduPilot's seq 1 is the takeoff, so no seq test)
+        await wait_for(lambda: emu.status().position_enu[2] > 10.0, 10.0)
         await v.action.hold()
         await wait_for(lambda: emu.status().mode == "hold", 10.0)
         await wait_for(lambda: v.telemetry.status.mode in ("LOITER", "HOLD"), 10.0)
         await v.action.return_to_launch()
-        await wait_for(lambda: emu.status().mode == "rtl", 10.0)
+        seen: list[tuple[str, bool, float]] = []  # the vehicle's mode changes, for the failure message
+
+        def in_rtl() -> bool:
+            st = emu.status()
+            if not seen or seen[-1][:2] != (st.mode, st.armed):
+                seen.append((st.mode, st.armed, round(st.position_enu[2], 1)))
+            return st.mode == "rtl"
+        try:
+            await wait_for(in_rtl, 10.0)
+        except AssertionError:  # an intermittent failure here: say what the vehicle did instead
+            raise AssertionError(f"RTL accepted but never seen; (mode, armed, z) after it: {seen}") from None
 
 
 async def test_fly_notices_a_flight_shorter_than_the_telemetry_period():
