@@ -34,6 +34,11 @@ MAX_SAMPLES_PER_EVALUATION = 4_000_000
 #: about a second of work per evaluation on one core; more would make a plan of 300
 #: iterations take hours.
 MAX_DISTANCES_PER_EVALUATION = 400_000_000
+#: Most steps an FPAPF/APF rollout's per-metre budget grants (``Termination.budget``):
+#: twice the ~2,900 steps FPAPF takes on the scale benchmark's longest route (8 km across
+#: 10,000 cylinders); a hostile 1e7 m route stops on its step budget in seconds instead of
+#: asking 2.8e7 steps and running for hours.
+MAX_ROLLOUT_STEPS = 6_000
 
 
 class LimitError(ValueError):

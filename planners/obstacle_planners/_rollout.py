@@ -30,6 +30,7 @@ from numpy.typing import NDArray
 
 from planners.cost import cost_dict
 from planners.geometry import first_collision
+from planners.limits import MAX_ROLLOUT_STEPS
 from planners.metrics import path_metrics
 from planners.obstacle_planners._field import ObstacleField
 from planners.result import PlanResult, Status
@@ -74,15 +75,9 @@ class Termination:
 
     def budget(self, start: FloatArray, goal: FloatArray) -> int:
         """Steps allowed from ``start`` to ``goal``; the per-metre term stops at
-        :data:`MAX_ROLLOUT_STEPS` (a 1e7 m route asked 2.8e7 steps and never ended)."""
+        :data:`planners.limits.MAX_ROLLOUT_STEPS` (a 1e7 m route asked 2.8e7 steps and never ended)."""
         per_m = self.max_steps_per_m * float(np.linalg.norm(goal - start))
         return max(self.max_steps, math.ceil(min(per_m, MAX_ROLLOUT_STEPS)) if math.isfinite(per_m) else 0)
-
-
-#: Most steps the per-metre budget grants: twice the ~2,900 steps FPAPF takes on the
-#: scale benchmark's longest route (8 km across 10,000 cylinders); a hostile 1e7 m route
-#: stops on its step budget in seconds instead of running for hours.
-MAX_ROLLOUT_STEPS = 6_000
 
 
 def default_termination() -> Termination:
