@@ -101,7 +101,7 @@ async def fly_trial(sc: Scenario, *, replanning: bool, speedup: float, rng: np.r
     from groundstation.pipeline.checks import check_mission
     from groundstation.replan.monitor import fly_replanning
     from groundstation.replan.predict import ReplanParams
-    from groundstation.replan.replanner import static_part
+    from groundstation.replan.replanner import GATE_CONTROLLERS, static_part
     from planners.plan import plan
     from sitl.emulator.process import EmulatorProcess
 
@@ -109,7 +109,10 @@ async def fly_trial(sc: Scenario, *, replanning: bool, speedup: float, rng: np.r
     st = static_part(sc)
     r = plan(st, _planner(st), rng=plan_rng)
     built = build_mission(st, r.path)
-    chk = check_mission(built.mission, scenario=st, path=built.path, rng=np.random.default_rng(0))
+    # the pre-flight gate with the in-flight gate's flyability check (ELQR only: a path
+    # it flies passes the full gate too; the three controllers take 26 s on map1's route)
+    chk = check_mission(built.mission, scenario=st, path=built.path, rng=np.random.default_rng(0),
+                        controllers=GATE_CONTROLLERS)
     est = chk.estimate_s
     timeout = 3.0 * est / speedup + 60.0
     # the vehicle in its own process: planning in this one does not slow its clock or link

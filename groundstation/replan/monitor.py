@@ -5,7 +5,8 @@ connected :class:`groundstation.link.Vehicle`. Every message from the vehicle go
 its :class:`~groundstation.replan.knowledge.Knowledge` (from inside the datagram callback,
 so nothing is read before it arrives); every ``check_s`` (and at once when something new
 is heard) the remaining route is timed and checked
-(:mod:`groundstation.replan.predict`). A conflict within the horizon starts a replan
+(:mod:`groundstation.replan.predict`). A conflict with a known zone anywhere on the route,
+or with traffic within the horizon, starts a replan
 (:func:`groundstation.replan.replanner.replan`, in a worker thread so the link keeps
 running) from the vehicle's position a lead time ahead; the new mission is uploaded with
 the mission protocol and started from the lead point (MISSION_START from that item,
@@ -21,6 +22,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -176,7 +178,7 @@ class ReplanMonitor:
             if key in self._arrived:
                 holds[1] = max(holds[1] - (now_sim - self._arrived[key]), 0.0)
         pts, tau = timed_samples(remaining, self.static.vehicle, spacing_m=self.params.spacing_m,
-                                 horizon_s=self.params.horizon_s, holds=holds)
+                                 horizon_s=math.inf, holds=holds)
         c = first_conflict(pts, tau, now_sim, self.knowledge, self.params)
         if c is None or now_sim - self._last_replan_sim < self.params.replan_interval_s:
             return
@@ -251,7 +253,7 @@ class ReplanMonitor:
             if first_collision(sc, leg) is not None:
                 continue
             pts, tau = timed_samples(leg, self.static.vehicle, spacing_m=self.params.spacing_m,
-                                     horizon_s=self.params.horizon_s)
+                                     horizon_s=math.inf)
             if first_conflict(pts, tau, now_sim, self.knowledge, self.params) is None:
                 return sq
         return None

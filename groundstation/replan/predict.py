@@ -4,12 +4,13 @@ The remaining route (the vehicle's position, then the mission's position items f
 current one on) is timed at the vehicle's speeds: each leg takes the longer of its
 horizontal length at cruise speed and its climb or descent at the climb / descent rate
 (as :func:`groundstation.pipeline.checks.estimate_flight_s`). Samples every
-``spacing_m`` along it, up to the horizon, are tested against
+``spacing_m`` along it are tested against
 
 * every known zone, inflated by ``margin_m``: a cylinder below its top plus the margin,
-  a radar sphere;
-* every track, extrapolated linearly with its velocity to the time the vehicle gets
-  there, inside ``traffic_radius_m + margin_m + margin_growth_mps * age``, where
+  a radar sphere; along the whole route (a zone stands where it was announced, so its
+  conflict is certain however far ahead: acted on when it is learned);
+* every track, up to the horizon, extrapolated linearly with its velocity to the time
+  the vehicle gets there, inside ``traffic_radius_m + margin_m + margin_growth_mps * age``, where
   ``age`` is how far the extrapolation reaches beyond the track's last report: a
   moving obstacle that turns (Env 4's ellipses) leaves its straight line, more the
   further ahead one looks.
@@ -27,6 +28,9 @@ from groundstation.replan.knowledge import Knowledge
 from planners.scenario import VehicleLimits
 
 FloatArray = NDArray[np.float64]
+#: An escaping candidate may come this much closer than where it starts (the flown
+#: track's corner cutting and a report's jitter): 1 m.
+ESCAPE_TOLERANCE_M = 1.0
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -34,7 +38,8 @@ class ReplanParams:
     """Monitor and replanner settings (CLI: ``--horizon``, ``--margin``).
 
     horizon_s
-        How far ahead (vehicle seconds) conflicts are looked for and acted on: 20 s,
+        How far ahead (vehicle seconds) conflicts with traffic are looked for and acted
+        on (zones: the whole route): 20 s,
         four times the ~5 s a multicopter at 5 m/s needs to brake, replan and turn with
         a wall-clock second of replanning at speed-up 1 to spare.
     margin_m
@@ -69,6 +74,10 @@ class ReplanParams:
         Clearance FPAPF's shortcutting keeps from every obstacle: 3 m (FPAPF's default
         2 m let the flown track, which cuts corners by up to the 2 m acceptance radius,
         come within the emulator's 1 m violation limit of env3's cylinders).
+    plan_budget_s
+        Wall seconds a replan may spend on new candidates (planner and gate) before it
+        gives up and the vehicle holds: 1.5 s (the target is a second from report to
+        acceptance; a candidate begun within the budget is finished).
     replan_interval_s
         Shortest time between two replans (vehicle seconds): 1 s.
     retry_s
@@ -94,6 +103,7 @@ class ReplanParams:
     fpapf_iterations: int = 4
     fpapf_step_m: float = 3.0
     clearance_m: float = 3.0
+    plan_budget_s: float = 1.5
     replan_interval_s: float = 1.0
     retry_s: float = 0.5
     track_timeout_s: float = 5.0
@@ -101,7 +111,7 @@ class ReplanParams:
 
     def __post_init__(self) -> None:
         for name in ("horizon_s", "traffic_radius_m", "lead_s", "expected_latency_s", "spacing_m",
-                     "replan_interval_s", "retry_s", "track_timeout_s"):
+                     "plan_budget_s", "replan_interval_s", "retry_s", "track_timeout_s"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0):
                 raise ValueError(f"{name} must be a positive number, got {v}")
@@ -171,29 +181,47 @@ def timed_samples(route: FloatArray, limits: VehicleLimits, *, spacing_m: float,
 
 
 def first_conflict(points: FloatArray, tau: FloatArray, now_sim: float, knowledge: Knowledge,
-                   params: ReplanParams) -> Conflict | None:
-    """The earliest sample of the timed route that meets a known zone or track."""
+                   params: ReplanParams, *, escaping: bool = False) -> Conflict | None:
+    """The earliest sample of the timed route that meets a known zone or track.
+
+    ``escaping`` (a candidate route, not the route flown): where the route's first
+    sample is already inside something's margin (a track came closer than predicted, a
+    zone appeared around the vehicle), only samples deeper in it than that first one
+    conflict; a route that leaves, or at least gets no closer, is not refused for where
+    the vehicle already is (``ESCAPE_TOLERANCE_M``).
+    """
     best: Conflict | None = None
     if len(points) == 0:
         return None
     m = params.margin_m
+    first = int(np.argmin(tau))
     for kz in knowledge.zones.values():
         z = kz.zone
         if z.kind == "cylinder":
             dh = np.hypot(points[:, 0] - z.center[0], points[:, 1] - z.center[1])
-            bad = (dh < z.radius + m) & (points[:, 2] < z.height + m)
+            depth = np.maximum(dh - (z.radius + m), points[:, 2] - (z.height + m))
         else:
-            bad = np.linalg.norm(points - np.asarray(z.center), axis=1) < z.radius + m
+            depth = np.linalg.norm(points - np.asarray(z.center), axis=1) - (z.radius + m)
+        bad = depth < 0
+        if escaping and bad[first]:
+            bad &= depth < depth[first] - ESCAPE_TOLERANCE_M
         if bad.any():
             k = int(np.argmax(bad))
             if best is None or tau[k] < best.tau_s:
                 best = Conflict(what="zone", ident=kz.ident, tau_s=float(tau[k]),
                                 point=_tuple(points[k]), reveal_wall_s=kz.wall_s, reveal_sim_s=kz.sim_s)
-    for tr in knowledge.tracks.values():
+    near = tau <= params.horizon_s  # an extrapolation is trusted that far ahead
+    if knowledge.tracks and not near.all():
+        points, tau = points[near], tau[near]
+        first = int(np.argmin(tau)) if len(tau) else 0
+    for tr in knowledge.tracks.values() if len(tau) else ():
         at = now_sim + tau
         pred = tr.predict(at)
         reach = params.traffic_radius_m + m + params.margin_growth_mps * np.maximum(at - tr.sim_s, 0.0)
-        bad = np.linalg.norm(points - pred, axis=1) < reach
+        sep = np.linalg.norm(points - pred, axis=1)
+        bad = sep < reach
+        if escaping and bad[first]:
+            bad &= sep < sep[first] - ESCAPE_TOLERANCE_M
         if bad.any():
             k = int(np.argmax(bad))
             if best is None or tau[k] < best.tau_s:

@@ -19,6 +19,7 @@ its reason; the monitor then holds the vehicle.
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass, replace
 
@@ -26,7 +27,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from groundstation.pipeline.checks import MissionCheck, check_mission, gate
-from groundstation.replan.knowledge import Knowledge
+from groundstation.replan.knowledge import Knowledge, Track
 from groundstation.replan.predict import (
     Conflict,
     ReplanParams,
@@ -36,10 +37,11 @@ from groundstation.replan.predict import (
 )
 from missions.items import Cmd
 from missions.mission import Mission
-from planners.scenario import Cylinder, Radar, Scenario
+from planners.scenario import Cylinder, MovingObstacle, Radar, Scenario
 
 FloatArray = NDArray[np.float64]
 _TRACK_STEP_S = 2.0  # one cylinder per 2 s of a track's extrapolated line
+_LINE_PERIOD_S = 1e5  # a track's line as a circle this slow (track_as_moving)
 #: The gate's flyability check in flight runs ELQR only: the gate passes a path one
 #: controller flies, ELQR is the fastest of the three (0.15 s on env3 against LQR's 0.7 s)
 #: and the one that flies the sharp first turn of a replan from rest (PID exceeds its 2 m
@@ -94,9 +96,36 @@ def gate_scenario(static: Scenario, knowledge: Knowledge) -> Scenario:
     return static.with_zones(tuple(kz.zone for kz in knowledge.zones.values()), moving=False)
 
 
+def track_as_moving(track: Track, t0_sim: float, radius_m: float) -> MovingObstacle:
+    """A track's straight line from vehicle time ``t0_sim`` on as one of the planners'
+    moving spheres (``MovingObstacle``, planner time 0 = ``t0_sim``): a circle so slow
+    (period ``_LINE_PERIOD_S``) that it leaves its tangent by ``|v| w t^2 / 2``, 4 cm
+    after 20 s at 3 m/s, and a vertical sine as slow for the climb rate."""
+    p0 = track.predict(t0_sim)
+    vx, vy, vz = (float(v) for v in track.vel)
+    w = 2 * math.pi / _LINE_PERIOD_S
+    vh = math.hypot(vx, vy)
+    # x = cx + R cos(w t + th), y = cy + R sin(w t + th): velocity R w (-sin th, cos th) = v
+    th = math.atan2(-vx, vy) if vh > 1e-9 else 0.0
+    big_r = vh / w
+    return MovingObstacle(center=(float(p0[0]) - big_r * math.cos(th), float(p0[1]) - big_r * math.sin(th),
+                                  float(p0[2])),
+                          semi_axes=(big_r, big_r), period_s=_LINE_PERIOD_S, radius=float(radius_m), phase=th,
+                          vertical_amplitude=abs(vz) / w, vertical_period_s=_LINE_PERIOD_S,
+                          phase_z=0.0 if vz >= 0 else math.pi)
+
+
 def planning_scenario(static: Scenario, knowledge: Knowledge, *, now_sim: float, start: FloatArray,
-                      goal: FloatArray, params: ReplanParams) -> Scenario:
-    """The static scenario plus inflated zones and swept tracks, for the planner."""
+                      goal: FloatArray, params: ReplanParams, tracks_as: str = "swept") -> Scenario:
+    """The static scenario plus inflated zones and the tracks, for the planner.
+
+    ``tracks_as="swept"``: each track is a row of cylinders along its extrapolated line
+    (where it may be at any time within the horizon; conservative, static).
+    ``"moving"``: each track is a moving sphere on its line (:func:`track_as_moving`),
+    which the obstacle planners see where it is when the vehicle gets there; its radius
+    is the margin the prediction grows to by the time the vehicle, flying straight at
+    cruise speed, could be there.
+    """
     m = params.margin_m
     cyl: list[Cylinder] = []
     rad: list[Radar] = []
@@ -113,7 +142,18 @@ def planning_scenario(static: Scenario, knowledge: Knowledge, *, now_sim: float,
         else:
             inside = np.linalg.norm(ends - np.asarray(z.center), axis=1) <= z.radius + m
             rad.append(Radar(center=z.center, radius=z.radius + (0.0 if inside.any() else m)))
-    for tr in knowledge.tracks.values():
+    moving: list[MovingObstacle] = []
+    for tr in knowledge.tracks.values() if tracks_as == "moving" else ():
+        p0 = tr.predict(now_sim)
+        d0 = float(np.linalg.norm(p0 - start))
+        meet = min(params.horizon_s, d0 / static.vehicle.cruise_speed_mps)
+        r = (params.traffic_radius_m + m
+             + params.margin_growth_mps * (max(now_sim - tr.sim_s, 0.0) + meet))
+        if d0 - 1.0 < r:  # never start inside it: what is left of the margin, if any
+            r = d0 - 1.0
+        if r > params.traffic_radius_m * 0.5:
+            moving.append(track_as_moving(tr, now_sim, r))
+    for tr in knowledge.tracks.values() if tracks_as == "swept" else ():
         for tau in np.arange(0.0, params.horizon_s + 1e-9, _TRACK_STEP_S):
             c = tr.predict(now_sim + tau)
             r = params.traffic_radius_m + m + params.margin_growth_mps * max(now_sim + tau - tr.sim_s, 0.0)
@@ -122,7 +162,7 @@ def planning_scenario(static: Scenario, knowledge: Knowledge, *, now_sim: float,
             if top > 0 and not near.any():  # never wall in the start or the goal
                 cyl.append(Cylinder(center=(float(c[0]), float(c[1])), radius=float(r), height=top))
     return replace(static, obstacles=static.obstacles + tuple(cyl), radars=static.radars + tuple(rad),
-                   start=_t3(start), goal=_t3(goal))
+                   moving_obstacles=tuple(moving), start=_t3(start), goal=_t3(goal))
 
 
 @dataclass(frozen=True, kw_only=True, eq=False)
@@ -162,9 +202,9 @@ def replan(static: Scenario, knowledge: Knowledge, *, now_sim: float, vehicle_po
         # answer to crossing traffic that costs no length)
         full = np.vstack([vehicle_pos[None], lead[None], remaining[nxt:]])
         for wait_s in params.waits_s:
-            pts, tau = timed_samples(full, lim, spacing_m=params.spacing_m, horizon_s=params.horizon_s,
+            pts, tau = timed_samples(full, lim, spacing_m=params.spacing_m, horizon_s=math.inf,
                                      holds={1: wait_s})
-            if first_conflict(pts, tau, now_sim, knowledge, params) is not None:
+            if first_conflict(pts, tau, now_sim, knowledge, params, escaping=True) is not None:
                 continue
             t0 = time.perf_counter()
             chk, why = _gate(static, knowledge, full, lands, rng, hold_at={1: wait_s})
@@ -178,32 +218,44 @@ def replan(static: Scenario, knowledge: Knowledge, *, now_sim: float, vehicle_po
         else:
             reasons.append("wait: no wait up to "
                            f"{max(params.waits_s):g} s lets the traffic pass")
-    for how, target, tail in tries:
-        if np.linalg.norm(target - lead) < 1e-6:
+    # Tracks as moving spheres first (the planner sees them where they will be: short
+    # detours), then as swept rows of cylinders (conservative; another draw of the planner)
+    models = ("moving", "swept") if knowledge.tracks else ("swept",)
+    started = time.perf_counter()
+    for model in models:
+        for how, target, tail in tries:
+            if np.linalg.norm(target - lead) < 1e-6:
+                continue
+            if time.perf_counter() - started > params.plan_budget_s:
+                reasons.append(f"no route within the {params.plan_budget_s:g} s budget")
+                break
+            label = f"{how} ({model} traffic)" if knowledge.tracks else how
+            t0 = time.perf_counter()
+            path, why = _plan(static, knowledge, now_sim + t_lead, lead, target, params, rng, tracks_as=model)
+            t_plan += time.perf_counter() - t0
+            if path is None:
+                reasons.append(f"{label}: {why}")
+                continue
+            head = [vehicle_pos[None]] if np.linalg.norm(lead - vehicle_pos) > 0.5 else []
+            full = np.vstack(head + [path, tail]) if len(tail) else np.vstack(head + [path])
+            pts, tau = timed_samples(full, lim, spacing_m=params.spacing_m, horizon_s=math.inf)
+            c = first_conflict(pts, tau, now_sim, knowledge, params, escaping=True)
+            if c is not None:
+                reasons.append(f"{label}: the new route meets {c.describe()}")
+                continue
+            t0 = time.perf_counter()
+            chk, why = _gate(static, knowledge, full, lands, rng)
+            t_gate += time.perf_counter() - t0
+            if chk is None:
+                reasons.append(f"{label}: {why}")
+                continue
+            # items: takeoff (full[0]), speed, waypoints full[1:]...: fly on from full[1]
+            first = next(i for i, it in enumerate(chk.mission.items) if it.command == Cmd.NAV_WAYPOINT)
+            return ReplanOutcome(ok=True, reason="", path=full, check=chk, first_seq=first, how=label,
+                                 plan_s=t_plan, gate_s=t_gate)
+        else:
             continue
-        t0 = time.perf_counter()
-        path, why = _plan(static, knowledge, now_sim + t_lead, lead, target, params, rng)
-        t_plan += time.perf_counter() - t0
-        if path is None:
-            reasons.append(f"{how}: {why}")
-            continue
-        head = [vehicle_pos[None]] if np.linalg.norm(lead - vehicle_pos) > 0.5 else []
-        full = np.vstack(head + [path, tail]) if len(tail) else np.vstack(head + [path])
-        pts, tau = timed_samples(full, lim, spacing_m=params.spacing_m, horizon_s=params.horizon_s)
-        c = first_conflict(pts, tau, now_sim, knowledge, params)
-        if c is not None:
-            reasons.append(f"{how}: the new route meets {c.describe()}")
-            continue
-        t0 = time.perf_counter()
-        chk, why = _gate(static, knowledge, full, lands, rng)
-        t_gate += time.perf_counter() - t0
-        if chk is None:
-            reasons.append(f"{how}: {why}")
-            continue
-        # items: takeoff (full[0]), speed, waypoints full[1:]...: fly on from full[1]
-        first = next(i for i, it in enumerate(chk.mission.items) if it.command == Cmd.NAV_WAYPOINT)
-        return ReplanOutcome(ok=True, reason="", path=full, check=chk, first_seq=first, how=how,
-                             plan_s=t_plan, gate_s=t_gate)
+        break
     return ReplanOutcome(ok=False, reason="; ".join(reasons) or "nothing to plan", plan_s=t_plan,
                          gate_s=t_gate)
 
@@ -223,14 +275,16 @@ def _rejoin(remaining: FloatArray, nxt: int, conflict: Conflict, knowledge: Know
 
 
 def _plan(static: Scenario, knowledge: Knowledge, at_sim: float, start: FloatArray, goal: FloatArray,
-          params: ReplanParams, rng: np.random.Generator) -> tuple[FloatArray | None, str]:
+          params: ReplanParams, rng: np.random.Generator, *,
+          tracks_as: str = "swept") -> tuple[FloatArray | None, str]:
     from planners.obstacle_planners.fpapf import FPAPFParams
     from planners.plan import plan
     from planners.terrain_planner import TerrainPlannerParams
 
     lo, hi = static.bounds.lo, static.bounds.hi  # the geodetic round trip may leave 1e-9 m out
     start, goal = np.clip(start, lo, hi), np.clip(goal, lo, hi)
-    sc = planning_scenario(static, knowledge, now_sim=at_sim, start=start, goal=goal, params=params)
+    sc = planning_scenario(static, knowledge, now_sim=at_sim, start=start, goal=goal, params=params,
+                           tracks_as=tracks_as)
     if not (bool(sc.bounds.contains(start)) and bool(sc.bounds.contains(goal))):
         return None, "the lead point or the goal is outside the scenario's bounds"
     name = params.planner or ("fpapf" if sc.kind == "obstacles" else "ahapso")

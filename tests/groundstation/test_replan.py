@@ -47,17 +47,37 @@ def test_traffic_crossing_the_route_is_a_conflict_at_the_meeting_time_and_one_mo
     assert c is not None and c.tau_s > 7.0
 
 
-def test_a_zone_conflicts_only_within_the_horizon_and_a_wait_shifts_the_times():
+def test_a_zone_conflicts_anywhere_on_the_route_traffic_only_within_the_horizon_and_a_wait_shifts_the_times():
     kn = Knowledge(home=load_scenario("env3").home)
     kn.zones[1] = KnownZone(ident=1, zone=TimedZone(kind="cylinder", center=(0.0, 80.0, 0.0), radius=5.0,
                                                      height=40.0), sim_s=0.0, wall_s=0.0)
-    near = timed_samples(_straight(), LIM, spacing_m=1.0, horizon_s=30.0)
-    far = timed_samples(_straight(), LIM, spacing_m=1.0, horizon_s=10.0)
-    c = first_conflict(*near, 0.0, kn, ReplanParams(margin_m=0.0))
-    assert c is not None and c.what == "zone" and abs(c.tau_s - 15.0) < 0.3  # 75 m at 5 m/s
-    assert first_conflict(*far, 0.0, kn, ReplanParams(margin_m=0.0)) is None
+    route = timed_samples(_straight(), LIM, spacing_m=1.0, horizon_s=np.inf)
+    c = first_conflict(*route, 0.0, kn, ReplanParams(margin_m=0.0, horizon_s=10.0))
+    assert c is not None and c.what == "zone" and abs(c.tau_s - 15.0) < 0.3  # 75 m at 5 m/s, beyond 10 s
+    # a target standing on the route at y = 80: met at 15 s, beyond a 10 s horizon, within 30 s
+    del kn.zones[1]
+    kn.tracks[1] = Track(icao=1, callsign="X", pos=np.array([0.0, 80.0, 20.0]), vel=np.zeros(3), sim_s=0.0,
+                         wall_s=0.0)
+    p = dict(margin_m=0.0, margin_growth_mps=0.0, traffic_radius_m=4.0)
+    assert first_conflict(*route, 0.0, kn, ReplanParams(horizon_s=10.0, **p)) is None
+    c = first_conflict(*route, 0.0, kn, ReplanParams(horizon_s=30.0, **p))
+    assert c is not None and c.what == "traffic" and abs(c.tau_s - 15.2) < 0.3
     _, tau = timed_samples(_straight(), LIM, spacing_m=1.0, horizon_s=100.0, holds={1: 7.0})
     assert abs(tau.max() - (20.0 + 7.0)) < 1e-9
+
+
+def test_an_escaping_candidate_is_refused_only_where_it_comes_closer_than_it_starts():
+    kn = Knowledge(home=load_scenario("env3").home)
+    # a target 6 m east of the route's start, standing: the start is inside its 11 m reach
+    kn.tracks[1] = Track(icao=1, callsign="X", pos=np.array([6.0, 0.0, 20.0]), vel=np.zeros(3), sim_s=0.0,
+                         wall_s=0.0)
+    p = ReplanParams(margin_growth_mps=0.0)
+    away = timed_samples(np.array([[0.0, 0.0, 20.0], [-40.0, 0.0, 20.0]]), LIM, spacing_m=1.0, horizon_s=np.inf)
+    past = timed_samples(np.array([[0.0, 0.0, 20.0], [12.0, 10.0, 20.0]]), LIM, spacing_m=1.0, horizon_s=np.inf)
+    assert first_conflict(*away, 0.0, kn, p) is not None  # the flown route: a conflict now
+    assert first_conflict(*away, 0.0, kn, p, escaping=True) is None  # leaving it
+    c = first_conflict(*past, 0.0, kn, p, escaping=True)  # going closer on the way
+    assert c is not None and c.tau_s > 0.0
 
 
 def test_knowledge_knows_nothing_before_the_message_and_keeps_the_first_reception():
