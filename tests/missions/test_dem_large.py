@@ -46,6 +46,9 @@ def test_memory_mapped_read_gives_the_full_reads_heights(dem):
     np.testing.assert_array_equal(tm.height(x, y), tf.height(x, y))
     assert np.isinf(tm.height(x, y)).any()  # points off the raster are obstacles
     assert tm.max_cell_steps() == tf.max_cell_steps() and tm.max_height == tf.max_height
+    # the fast float32 scan and the general float64 one agree (to the float32 rounding)
+    general = tm._local_steps(tm.heights)
+    assert all(g <= f <= g * (1 + 1e-6) for f, g in zip(tm.max_cell_steps(), general, strict=True))
 
 
 def test_generator_is_seeded_and_georeferenced(dem, tmp_path):
@@ -93,7 +96,9 @@ def test_whole_raster_scans_work_in_blocks(dem, monkeypatch):
     finally:
         tracemalloc.stop()
     h = t.heights  # the full copy, to check the blocked scan against
-    assert steps == (np.abs(np.diff(h, axis=1)).max(), np.abs(np.diff(h, axis=0)).max())
+    exact = (np.abs(np.diff(h, axis=1)).max(), np.abs(np.diff(h, axis=0)).max())
+    # float32 differences, raised by 2^-22 so as to bound the exact ones from above
+    assert all(e <= s_ <= e * (1 + 1e-6) for s_, e in zip(steps, exact, strict=True)), (steps, exact)
     assert peak < h.nbytes / 3, peak  # a few blocks' worth, not the raster
     assert t.min_height == h.min() and t.max_height == h.max()
 
