@@ -118,6 +118,9 @@ def _cells(tif: Any, page: Any, p: str, memory_map: bool) -> tuple[np.ndarray, b
     """The page's cells without widening: a read-only memory map of the file when the
     image is stored in final form (uncompressed, contiguous), else one decode."""
     if memory_map and page.is_final and page.dtype is not None and page.samplesperpixel == 1:
+        end, size = int(page.dataoffsets[0]) + int(page.nbytes), Path(p).stat().st_size
+        if end > size:
+            raise DemError(f"{p}: truncated: the raster's cells end at byte {end:,}, the file has {size:,}")
         cells = np.memmap(p, dtype=page.dtype.newbyteorder(tif.byteorder), mode="r",
                           offset=int(page.dataoffsets[0]), shape=tuple(page.shape))
         return cells, True

@@ -185,3 +185,10 @@ def test_compressed_raster_beyond_the_decode_limit_is_refused(tmp_path, monkeypa
         read_geotiff(f)
     write_synthetic_dem(f, s)  # the same raster uncompressed is memory-mapped: no limit
     assert read_geotiff(f).memory_mapped
+
+
+def test_truncated_raster_is_one_clear_error(dem, tmp_path):
+    f = tmp_path / "cut.tif"
+    f.write_bytes(dem.read_bytes()[:1_000_000])  # header intact, cells cut
+    with pytest.raises(DemError, match="truncated: the raster's cells end at byte"):
+        read_geotiff(f)
