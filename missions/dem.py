@@ -13,11 +13,19 @@ full-width tiles back to back, no predictor: what GDAL writes by default and wha
 ``missions.synthetic_dem`` writes), the cells are a read-only ``numpy.memmap`` of the
 file at the image's offset (tifffile's ``TiffPage.is_final`` says when; an unaligned
 offset, as in the bundled Christmas Island file, is fine for numpy). The operating
-system then pages in only the cells that queries touch, and several processes planning
-on the same file share its pages. Other layouts (compressed, predicted, narrow tiles)
-are decoded once into an array of the file's own dtype (4 bytes a cell for float32:
-100 MB for 25 million cells), never widened to float64. Either way
-:class:`~planners.terrain.RasterTerrain` keeps the cells as they are, without a copy.
+system pages in the cells that are read: the queries' corner cells and, once per
+terrain, the slope scan's sequential pass (``RasterTerrain.max_cell_steps``); those pages
+are the file's, shared by every process planning on it and dropped under memory pressure
+rather than swapped. Measured on the 25-million-cell synthetic DEM (100 MB): loading a
+scenario takes 0.15-0.3 s and 30 MB, a 20 km plan at the paper's budget adds 7 MB of the
+process's own memory, and the mapped raster shows as ~95 MB of file-backed resident
+pages (the loader before issue 22: 1.5 s and 850 MB, a float64 copy plus NaN masks). A
+mapped file must not be rewritten in place while in use (atomic writers, as
+``missions.synthetic_dem``'s, replace it instead). Other layouts (compressed, predicted,
+narrow tiles) are decoded once into an array of the file's own dtype (4 bytes a cell for
+float32: 100 MB for 25 million cells; at most :data:`MAX_DECODED_BYTES`), never widened
+to float64. Either way :class:`~planners.terrain.RasterTerrain` keeps the cells as they
+are, without a copy.
 """
 
 from __future__ import annotations
