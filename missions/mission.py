@@ -8,6 +8,7 @@ it); :meth:`Mission.with_home_item` gives that list.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 from missions.items import GLOBAL_FRAMES, Cmd, Frame, MissionItem, MissionType
@@ -109,12 +110,14 @@ def renumber(items: list[MissionItem] | tuple[MissionItem, ...]) -> tuple[Missio
     return tuple(it.with_seq(i) for i, it in enumerate(items))
 
 
-def check_reach(mission: Mission) -> Mission:
+def check_reach(mission: Mission, *, lines: Sequence[int] | None = None) -> Mission:
     """``mission`` if every positioned item (global frame, lat/lon not 0/0) of its mission,
     fence and rally lists lies within ``MAX_DISTANCE_FROM_HOME_M`` (great circle) of home;
     else :class:`MissionFileError` naming the farthest. The mission file readers call it: a
     position that far is a mistake (a swapped lat/lon, a missing decimal point) no
-    multicopter mission is planned for (``missions/limits.py``)."""
+    multicopter mission is planned for (``missions/limits.py``). ``lines``: the file line
+    of each mission item (a ``.waypoints`` file), named first in the error as a row's own
+    fault is."""
     import numpy as np
     from pymap3d.haversine import anglesep
 
@@ -129,7 +132,8 @@ def check_reach(mission: Mission) -> Mission:
         far = int(np.argmax(d))
         if d[far] > MAX_DISTANCE_FROM_HOME_M:
             what = "mission item" if name == "items" else f"{name} item"
-            raise MissionFileError(f"{what} {int(idx[far])} ({lat[far]:.7f}, {lon[far]:.7f}) is "
+            at = f"line {lines[int(idx[far])]}: " if lines is not None and name == "items" else ""
+            raise MissionFileError(f"{at}{what} {int(idx[far])} ({lat[far]:.7f}, {lon[far]:.7f}) is "
                                    f"{d[far] / 1000:,.1f} km from home, beyond the "
                                    f"{MAX_DISTANCE_FROM_HOME_M / 1000:g} km a mission may reach")
     return mission

@@ -128,7 +128,8 @@ def loads(text: str) -> Mission:
         problem = wire_problem(it)
         if problem is not None:
             raise MissionFileError(f"line {lineno}: {problem}")
-    return check_reach(Mission(home=(float(h["LAT"]), float(h["LON"]), float(h["ALT"])), items=items))
+    return check_reach(Mission(home=(float(h["LAT"]), float(h["LON"]), float(h["ALT"])), items=items),
+                       lines=[lineno for lineno, _ in rows[1:]])
 
 
 __all__ = ["HEADER", "dumps", "loads"]

@@ -17,7 +17,6 @@ from __future__ import annotations
 import copy
 import json
 import math
-import re
 import tomllib
 from collections.abc import Callable
 from importlib import resources
@@ -155,10 +154,7 @@ def check_wpl_text(text: str) -> None:
         m = wpl.loads(text)
     except MissionFileError as e:
         one_line(str(e))
-        # a row's own fault names its line; the whole-mission reach check names the item
-        assert str(e).startswith("line ") or re.fullmatch(
-            r"mission item \d+ \(.+\) is [\d,.]+ km from home, beyond the 100 km a mission may reach",
-            str(e)), str(e)
+        assert str(e).startswith("line "), str(e)  # every fault names its line (reach too)
         return
     check_mission(m)
 
