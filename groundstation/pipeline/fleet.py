@@ -193,6 +193,8 @@ def is_fleet_plan_file(path: str | Path) -> bool:
     """Whether ``path`` is a readable fleet plan (False for anything else, unreadable too)."""
     from missions.fleetfile import is_fleet_plan
 
+    if not Path(path).is_file():
+        return False  # a FIFO would block the open (issue 25); the reader refuses it in one line
     try:
         with open(path, encoding="utf-8", errors="replace") as f:
             return is_fleet_plan(f.read(4096))
