@@ -241,3 +241,14 @@ def test_round_trip_property(scenario, p, frame, int_frames, fmt):
     assert back.same_as(m)
     assert all(a.int_xy() == b.int_xy() for a, b in zip(m.items, back.items, strict=True))
     assert np.abs(mission_to_path(scenario, back) - p).max() < 0.01
+
+
+def test_a_position_beyond_the_reach_names_its_line_and_the_distance():
+    home = "0\t1\t0\t16\t0\t0\t0\t0\t47.3977420\t8.5455940\t488.0\t1"
+    near = "1\t0\t3\t16\t0\t0\t0\t0\t47.3980000\t8.5460000\t20.0\t1"
+    far = "2\t0\t3\t16\t0\t0\t0\t0\t8.5460000\t47.3980000\t20.0\t1"  # lat/lon swapped
+    text = "\n".join(["QGC WPL 110", home, "# a comment line still counts", near, far]) + "\n"
+    with pytest.raises(MissionFileError, match=r"^line 5: mission item 1 \(8\.5460000, 47\.3980000\) "
+                                                r"is [\d,.]+ km from home, beyond the 100 km"):
+        wpl.loads(text)
+    assert len(wpl.loads(text.replace(far, far.replace("8.5460000\t47.3980000", "47.3990000\t8.5470000"))).items) == 2
