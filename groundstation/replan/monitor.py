@@ -209,8 +209,9 @@ class ReplanMonitor:
         self._uploading = True
         self._recent[len(self.route.mission.items)] = time.monotonic() + 5.0
         try:
-            # read back: an upload the vehicle did not take must not pass for one
-            await self.vehicle.mission.upload(items, verify=True)
+            # the protocol's ACK first, the read-back once the vehicle flies it (below):
+            # the vehicle turns away from the conflict a read-back's round trips sooner
+            await self.vehicle.mission.upload(items, verify=False)
             self.route = route_of(self.static, out.check.mission)
             self._recent[len(items)] = time.monotonic() + 5.0
             first = self._first_clear_item(out.first_seq)
@@ -228,11 +229,35 @@ class ReplanMonitor:
         finally:
             self._uploading = False
         accepted = time.monotonic()
-        self._latency_s = max(self._latency_s, accepted - detect)
+        # the lead follows the latencies seen (a slow replan lengthens it, fast ones
+        # shorten it again)
+        self._latency_s = max(self.params.expected_latency_s, 0.5 * self._latency_s + 0.5 * (accepted - detect))
         self._last_replan_sim = now_sim
         self.holding, self._hold_cause = False, None
         self._record("resumed" if resume else "replanned", cause, "", out.how, reveal_w, reveal_s, detect,
                      accepted, self.knowledge.sim_now(accepted), out, accepted - t0, remaining, out.path, c)
+        await self._read_back(items, cause, out, remaining, c)
+
+    async def _read_back(self, items: list[Any], cause: str, out: Any, remaining: FloatArray,
+                         c: Conflict | None) -> None:
+        """The mission read back from the vehicle must be the one sent (an upload the
+        vehicle did not take must not pass for one); if not, hold and replan."""
+        from groundstation.link.mission import compare_missions
+
+        t0 = time.monotonic()
+        try:
+            got = await self.vehicle.mission.download()
+            diff = compare_missions(items, got)
+        except LinkError as e:
+            diff = f"the read-back failed: {e}"
+        if diff is None:
+            return
+        with contextlib.suppress(LinkError):
+            await self.vehicle.action.hold()
+        self.holding, self._hold_cause = True, c
+        nan = float("nan")
+        self._record("failed", cause, f"read-back: {diff}", out.how, t0, nan, t0, nan, nan, out,
+                     time.monotonic() - t0, remaining, out.path, c)
 
     def _first_clear_item(self, first_seq: int) -> int | None:
         """The first item from ``first_seq`` on that the vehicle, where it is now, reaches

@@ -61,6 +61,9 @@ class ReplanParams:
         monitor then uses the longest seen): 0.6 s.
     spacing_m
         Sample spacing along the route: 1 m.
+    local_repair
+        Try a local repair of the remaining route (one via point beside the conflict,
+        :mod:`groundstation.replan.repair`; milliseconds) before the planner: True.
     planner
         None: FPAPF for obstacle fields, AHAPSO (the terrain planner) for terrain.
     terrain_iterations
@@ -97,6 +100,7 @@ class ReplanParams:
     lead_s: float = 2.0
     expected_latency_s: float = 0.6
     spacing_m: float = 1.0
+    local_repair: bool = True
     planner: str | None = None
     terrain_iterations: int = 60
     fpapf_pop: int = 20

@@ -189,6 +189,7 @@ def replan(static: Scenario, knowledge: Knowledge, *, now_sim: float, vehicle_po
     lead, nxt = point_at_time(remaining, lim, lead_t)
     t_lead = float(lead_t)
     tries: list[tuple[str, FloatArray, FloatArray]] = []
+    rejoin = None
     if conflict is not None:
         rejoin = _rejoin(remaining, nxt, conflict, knowledge, now_sim, params, static)
         if rejoin is not None:
@@ -218,6 +219,25 @@ def replan(static: Scenario, knowledge: Knowledge, *, now_sim: float, vehicle_po
         else:
             reasons.append("wait: no wait up to "
                            f"{max(params.waits_s):g} s lets the traffic pass")
+    if conflict is not None and params.local_repair:
+        # one via point beside the conflict (groundstation.replan.repair): no planner
+        from groundstation.replan.repair import repair_candidates
+
+        t0 = time.perf_counter()
+        cands = repair_candidates(static, knowledge, now_sim=now_sim, vehicle_pos=vehicle_pos, lead=lead,
+                                  remaining=remaining, nxt=nxt, rejoin=rejoin, conflict=conflict, params=params)
+        t_plan += time.perf_counter() - t0
+        for full in cands[:2]:
+            t0 = time.perf_counter()
+            chk, why = _gate(static, knowledge, full, lands, rng)
+            t_gate += time.perf_counter() - t0
+            if chk is not None:
+                first = next(i for i, it in enumerate(chk.mission.items) if it.command == Cmd.NAV_WAYPOINT)
+                return ReplanOutcome(ok=True, reason="", path=full, check=chk, first_seq=first, how="repair",
+                                     plan_s=t_plan, gate_s=t_gate)
+            reasons.append(f"repair: {why}")
+        if not cands:
+            reasons.append("repair: no via point clears it")
     # Tracks as moving spheres first (the planner sees them where they will be: short
     # detours), then as swept rows of cylinders (conservative; another draw of the planner)
     models = ("moving", "swept") if knowledge.tracks else ("swept",)

@@ -327,3 +327,44 @@ def test_a_replan_is_recorded_in_rerun_with_its_routes_conflict_and_what_was_kno
     for child in ("old_route", "new_route", "conflict", "known/zones", "known/traffic", "latency_wall_s", "events"):
         assert rows.get(base + child, 0) >= 1, (child, sorted(rows))
     assert rows[base + "events"] == 2 and rows[base + "latency_wall_s"] == 1  # a hold has no latency
+
+
+def test_local_repair_goes_beside_a_zone_and_a_crossing_track():
+    from groundstation.replan.repair import repair_candidates
+    from groundstation.replan.replanner import gate_scenario, static_part
+    from planners.geometry import first_collision
+
+    st = static_part(load_scenario("env4"))  # an open field: only what is known is in the way
+    route = np.array([[10.0, 10.0, 20.0], [10.0, 60.0, 20.0], [10.0, 120.0, 20.0], [10.0, 170.0, 20.0]])
+    kn = Knowledge(home=st.home)
+    kn.zones[1] = KnownZone(ident=1, zone=TimedZone(kind="cylinder", center=(12.0, 90.0, 0.0), radius=8.0,
+                                                     height=40.0), sim_s=0.0, wall_s=0.0)
+    p = ReplanParams()
+    pts, tau = timed_samples(route, LIM, spacing_m=1.0, horizon_s=np.inf)
+    c = first_conflict(pts, tau, 0.0, kn, p)
+    assert c is not None and c.what == "zone"
+    lead = np.array([10.0, 20.0, 20.0])
+    got = repair_candidates(st, kn, now_sim=0.0, vehicle_pos=route[0], lead=lead,
+                            remaining=np.vstack([route[0], route[1:]]), nxt=1, rejoin=2, conflict=c, params=p)
+    assert got, "no repair"
+    best = got[0]
+    assert np.allclose(best[:2], [route[0], lead]) and np.allclose(best[-1], route[-1])
+    # the rejoining candidates keep the rest of the route
+    assert any(len(g) == 5 and np.allclose(g[-2:], route[2:]) for g in got)
+    via = best[2]
+    assert np.hypot(via[0] - 12.0, via[1] - 90.0) > 8.0 + p.margin_m
+    assert first_collision(gate_scenario(st, kn), best) is None
+    samples = timed_samples(best, LIM, spacing_m=1.0, horizon_s=np.inf)
+    assert first_conflict(*samples, 0.0, kn, p) is None
+    # a target crossing the route westwards, meeting the vehicle near y = 90
+    del kn.zones[1]
+    kn.tracks[7] = Track(icao=7, callsign="T", pos=np.array([40.0, 90.0, 20.0]), vel=np.array([-3.0, 0.0, 0.0]),
+                         sim_s=0.0, wall_s=0.0)
+    c = first_conflict(pts, tau, 0.0, kn, p)
+    assert c is not None and c.what == "traffic"
+    got = repair_candidates(st, kn, now_sim=0.0, vehicle_pos=route[0], lead=lead,
+                            remaining=np.vstack([route[0], route[1:]]), nxt=1, rejoin=None, conflict=c, params=p)
+    assert got, "no repair around the traffic"
+    for cand in got:
+        samples = timed_samples(cand, LIM, spacing_m=1.0, horizon_s=np.inf)
+        assert first_conflict(*samples, 0.0, kn, p) is None

@@ -1,0 +1,150 @@
+"""Local repair of the remaining route: one via point beside the conflict, no planner.
+
+The cheapest warm start from the remaining route: keep it, and replace the stretch
+around the conflict by ``lead -> via -> rejoin``, where ``via`` stands beside what the
+route met (the zone's centre, or the track's predicted position when the vehicle gets
+there), moved sideways (either side of the route, and for traffic either side of its
+line of motion) or over and under it by 1.3 to 3 times its reach, and ``rejoin`` is the
+first vertex of the remaining route clear of the conflict (or the goal). A candidate
+costs a few vectorised tests, no simulation: inside the bounds; its new legs clear of
+the static scenario and the known zones (the gate's leg and altitude-band reasons,
+:func:`groundstation.pipeline.checks.path_reasons`) and, in obstacle fields, by the
+replanner's clearance from every cylinder; no predicted conflict on the whole candidate
+(:func:`groundstation.replan.predict.first_conflict`, escaping). The survivors come back
+shortest first; :func:`groundstation.replan.replanner.replan` gates them (flyability)
+and only then asks the planner (FPAPF or the terrain planner).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numpy.typing import NDArray
+
+from groundstation.replan.knowledge import Knowledge
+from groundstation.replan.predict import Conflict, ReplanParams, first_conflict, timed_samples
+from planners.scenario import Scenario
+
+FloatArray = NDArray[np.float64]
+#: Via points at these multiples of the conflict object's reach from its centre.
+REACH_MULTIPLES = (1.3, 1.7, 2.3, 3.0)
+
+
+def _unit(v: FloatArray) -> FloatArray | None:
+    n = float(np.linalg.norm(v))
+    return v / n if n > 1e-9 else None
+
+
+def _leg_at(route: FloatArray, point: FloatArray) -> int:
+    """Index k of the leg route[k] -> route[k + 1] nearest ``point``."""
+    a, b = route[:-1], route[1:]
+    d = b - a
+    u = np.clip(np.einsum("ij,ij->i", point - a, d) / np.maximum(np.einsum("ij,ij->i", d, d), 1e-12), 0.0, 1.0)
+    return int(np.argmin(np.linalg.norm(a + u[:, None] * d - point, axis=1)))
+
+
+def _centre_and_reach(conflict: Conflict, knowledge: Knowledge, now_sim: float,
+                      params: ReplanParams) -> tuple[FloatArray, float, FloatArray | None] | None:
+    """What the route met: its centre (at the conflict's time), reach and velocity."""
+    p = np.asarray(conflict.point, dtype=float)
+    if conflict.what == "zone":
+        kz = knowledge.zones.get(conflict.ident)
+        if kz is None:
+            return None
+        z = kz.zone
+        reach = z.radius + params.margin_m + params.clearance_m
+        if z.kind == "cylinder":
+            return np.array([z.center[0], z.center[1], p[2]]), reach, None
+        return np.asarray(z.center, dtype=float), reach, None
+    tr = knowledge.tracks.get(conflict.ident)
+    if tr is None:
+        return None
+    at = now_sim + conflict.tau_s
+    reach = params.traffic_radius_m + params.margin_m + params.margin_growth_mps * max(at - tr.sim_s, 0.0)
+    return np.asarray(tr.predict(at), dtype=float), reach, np.asarray(tr.vel, dtype=float)
+
+
+def _vias(centre: FloatArray, reach: float, route_dir: FloatArray, vel: FloatArray | None,
+          point: FloatArray) -> list[FloatArray]:
+    up = np.array([0.0, 0.0, 1.0])
+    dirs: list[FloatArray] = []
+    side = _unit(np.array([-route_dir[1], route_dir[0], 0.0]))
+    if side is not None:
+        dirs += [side, -side]
+    if vel is not None:
+        across = _unit(np.array([-vel[1], vel[0], 0.0]))
+        if across is not None:
+            dirs += [across, -across]
+    dirs += [up, -up]
+    out = []
+    for k in REACH_MULTIPLES:
+        for d in dirs:
+            base = centre if d[2] == 0 else np.array([point[0], point[1], centre[2]])
+            v = base + k * reach * d
+            if d[2] == 0:
+                v[2] = point[2]  # sideways at the route's height
+            out.append(v)
+    return out
+
+
+def repair_candidates(static: Scenario, knowledge: Knowledge, *, now_sim: float, vehicle_pos: FloatArray,
+                      lead: FloatArray, remaining: FloatArray, nxt: int, rejoin: int | None,
+                      conflict: Conflict, params: ReplanParams, max_candidates: int = 3) -> list[FloatArray]:
+    """Full candidate routes (vehicle, lead, via, rejoin, rest), shortest first."""
+    from groundstation.pipeline.checks import path_reasons
+    from groundstation.replan.replanner import gate_scenario
+    from planners.geometry import cylinder_clearance
+
+    what = _centre_and_reach(conflict, knowledge, now_sim, params)
+    if what is None or len(remaining) < 2:
+        return []
+    centre, reach, vel = what
+    point = np.asarray(conflict.point, dtype=float)
+    k = _leg_at(remaining, point)
+    route_dir = _unit(remaining[k + 1] - remaining[k])
+    if route_dir is None:
+        return []
+    sc = gate_scenario(static, knowledge)
+    lo, hi = static.bounds.lo, static.bounds.hi
+    targets = [(remaining[rejoin], remaining[rejoin + 1:])] if rejoin is not None else []
+    targets.append((remaining[-1], np.zeros((0, 3))))
+    head = [vehicle_pos[None]] if np.linalg.norm(lead - vehicle_pos) > 0.5 else []
+    cands: list[tuple[float, FloatArray]] = []
+    for via in _vias(centre, reach, route_dir, vel, point):
+        if not (np.all(via >= lo) and np.all(via <= hi)):
+            continue
+        for target, tail in targets:
+            new = np.vstack([lead, via, target])
+            full = np.vstack([*head, new, tail]) if len(tail) else np.vstack([*head, new])
+            cands.append((float(np.linalg.norm(np.diff(full, axis=0), axis=1).sum()), full, len(head) + 3))
+    cands.sort(key=lambda c: c[0])
+    out: list[FloatArray] = []
+    lim = static.vehicle
+    floor = params.clearance_m
+    if sc.kind == "obstacles" and sc.obstacles:  # a lead point nearer than that may leave
+        ends = np.vstack([vehicle_pos, lead] + [t for t, _ in targets])
+        floor = min(floor, float(np.min(cylinder_clearance(sc, ends))))
+    for _, full, n_new in cands:
+        reasons, _hit = path_reasons(sc, full)
+        if reasons:
+            continue
+        if sc.kind == "obstacles" and sc.obstacles:  # the new legs keep the clearance
+            pts = _sample(full[:n_new], params.spacing_m)
+            if float(np.min(cylinder_clearance(sc, pts))) < floor:
+                continue
+        pts, tau = timed_samples(full, lim, spacing_m=params.spacing_m, horizon_s=math.inf)
+        if first_conflict(pts, tau, now_sim, knowledge, params, escaping=True) is not None:
+            continue
+        out.append(full)
+        if len(out) >= max_candidates:
+            break
+    return out
+
+
+def _sample(path: FloatArray, spacing_m: float) -> FloatArray:
+    a, b = path[:-1], path[1:]
+    n = np.maximum(np.ceil(np.linalg.norm(b - a, axis=1) / spacing_m).astype(int), 1)
+    u = np.concatenate([np.arange(m) / m for m in n])
+    leg = np.repeat(np.arange(len(a)), n)
+    return np.vstack([a[leg] + u[:, None] * (b[leg] - a[leg]), path[-1:]])
