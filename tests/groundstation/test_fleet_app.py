@@ -120,3 +120,38 @@ async def test_fleet_screen_connects_uploads_starts_and_commands_one_vehicle(fle
         await wait_until(pilot, lambda: fe.vehicle(2).vehicle.mode == FlightMode.MISSION, 20, "vehicle 2 resumed")
         assert not errors(app), errors(app)
         assert fe.separation_losses == 0
+
+
+async def test_the_app_fleet_refuses_a_colliding_plan_without_override(fleet_plan, tmp_path):
+    """The fleet session (the app's) refuses to upload or start a plan edited to collide:
+    the fleet gate's separation reason is final, ``force`` does not lift it."""
+    import json
+
+    from groundstation.pipeline import Refused
+
+    doc = json.loads(fleet_plan.read_text())
+    a, b = doc["vehicles"][0], doc["vehicles"][1]
+    for k in ("waypoints", "waypoint_times_s", "launch_s", "flight_time_s", "layer_m", "delay_s"):
+        b[k] = a[k]  # the second vehicle flies the first one's track at the same time
+    bad = tmp_path / "collide.json"
+    bad.write_text(json.dumps(doc))
+    session = fl.FleetSession(fl.open_fleet_plan(bad), speedup=4.0)
+    session.check = fl.check_fleet(session.fleet, rng=np.random.default_rng(0), alone=False)
+    try:
+        await session.connect()
+        assert len(session.links) == 3
+        verdict = await session.upload_verdict()
+        assert not verdict.ok and verdict.final, verdict
+        assert verdict.reason.startswith("vehicles east and north come within"), verdict.reason
+        for force in (False, True):
+            with pytest.raises(Refused) as e:
+                await session.upload(force=force)
+            assert e.value.verdict.reason == verdict.reason
+            with pytest.raises(Refused):
+                await session.start(force=force)
+        fe = session.emulator.fleet
+        assert not any(len(fe.vehicle(s).missions.items()) for s in (1, 2, 3))  # nothing went aboard
+        assert not session.armed
+    finally:
+        await session.close()
+    assert session.emulator is None and not session.links
