@@ -1,108 +1,21 @@
-"""Telemetry amplification of the emulator, measured (issue 25).
-
-``measure(n_ports, window_s)`` starts an emulator on ``udpin:127.0.0.1:0``, sends one
-HEARTBEAT from each of ``n_ports`` UDP sockets (distinct source ports, as a spoofing
-attacker would), then counts every datagram that comes back to those sockets during
-``window_s`` seconds. The factor is datagrams back per datagram sent. Traffic is
-loopback only and bounded in count (``n_ports`` datagrams out) and time (``window_s``).
-
-``python -m tests.hardening._amplification [N] [WINDOW_S]`` prints the figures.
-"""
+"""Telemetry amplification, measured: now :mod:`groundstation.experiments.hostile.amplification`
+(re-exported for the tests). ``python -m tests.hardening._amplification [N] [WINDOW_S]``
+prints the figures."""
 
 from __future__ import annotations
 
-import asyncio
-import selectors
-import socket
 import sys
-import time
-from dataclasses import dataclass
 
-import numpy as np
-from pymavlink.dialects.v20 import ardupilotmega as mav
+from groundstation.experiments.hostile.amplification import (
+    Amplification,
+    heartbeat,
+    measure,
+    measure_async,
+)
 
-
-@dataclass(frozen=True)
-class Amplification:
-    sent: int
-    back: int
-    ports_answered: int
-    window_s: float
-
-    @property
-    def factor(self) -> float:
-        return self.back / self.sent if self.sent else 0.0
-
-    def __str__(self) -> str:
-        return (f"{self.sent} datagrams sent from {self.sent} source ports -> {self.back} back to "
-                f"{self.ports_answered} of them in {self.window_s:g} s: factor {self.factor:.2f}")
-
-
-def heartbeat(signing_key: bytes | None = None) -> bytes:
-    enc = mav.MAVLink(None, srcSystem=255, srcComponent=190)
-    if signing_key is not None:
-        enc.signing.secret_key = signing_key
-        enc.signing.link_id = 0
-        enc.signing.timestamp = int((time.time() - 1420070400) * 1e5)
-        enc.signing.sign_outgoing = True
-    return enc.heartbeat_encode(mav.MAV_TYPE_GCS, mav.MAV_AUTOPILOT_INVALID, 0, 0, 0).pack(enc)
-
-
-def _blast_and_count(port: int, n_ports: int, window_s: float, payload: bytes) -> tuple[int, int]:
-    socks = []
-    sel = selectors.DefaultSelector()
-    try:
-        for _ in range(n_ports):
-            s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-            s.bind(("127.0.0.1", 0))
-            s.setblocking(False)
-            socks.append(s)
-            sel.register(s, selectors.EVENT_READ)
-        for s in socks:
-            s.sendto(payload, ("127.0.0.1", port))
-        back = 0
-        answered: set[int] = set()
-        t_end = time.monotonic() + window_s
-        while (left := t_end - time.monotonic()) > 0:
-            for key, _ in sel.select(timeout=min(left, 0.1)):
-                s = key.fileobj
-                while True:
-                    try:
-                        s.recv(4096)  # type: ignore[union-attr]
-                    except BlockingIOError:
-                        break
-                    back += 1
-                    answered.add(id(s))
-        return back, len(answered)
-    finally:
-        for s in socks:
-            sel.unregister(s)
-            s.close()
-
-
-async def measure_async(n_ports: int = 1000, window_s: float = 3.0, *, signing_key: bytes | None = None,
-                        sender_key: bytes | None = None, **config) -> Amplification:
-    from sitl import emulator
-
-    cfg = emulator.EmulatorConfig(signing_key=signing_key, **config)
-    emu = emulator.Emulator(cfg, ["udpin:127.0.0.1:0"], rng=np.random.default_rng(0))
-    await emu.start()
-    try:
-        port = emu.addresses[0][1]
-        back, answered = await asyncio.to_thread(_blast_and_count, port, n_ports, window_s, heartbeat(sender_key))
-    finally:
-        await emu.stop()
-    return Amplification(n_ports, back, answered, window_s)
-
-
-def measure(n_ports: int = 1000, window_s: float = 3.0, **kw) -> Amplification:
-    return asyncio.run(measure_async(n_ports, window_s, **kw))
-
+__all__ = ["Amplification", "heartbeat", "measure", "measure_async"]
 
 if __name__ == "__main__":
-    n = int(sys.argv[1]) if len(sys.argv) > 1 else 1000
-    w = float(sys.argv[2]) if len(sys.argv) > 2 else 3.0
-    print("unsigned vehicle, unsigned heartbeats:", measure(n, w))
-    key = bytes(range(32))
-    print("signing vehicle, unsigned heartbeats: ", measure(n, w, signing_key=key))
-    print("signing vehicle, signed heartbeats:   ", measure(n, w, signing_key=key, sender_key=key))
+    from groundstation.experiments.hostile.amplification import main
+
+    main(sys.argv[1:])

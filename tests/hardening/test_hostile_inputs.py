@@ -134,7 +134,7 @@ def test_clearance_in_chunks_equals_the_direct_computation(monkeypatch):
 def test_every_case_id_is_unique_and_the_suite_is_large():
     ids = [c.id for c in CASES]
     assert len(ids) == len(set(ids))
-    assert len(ids) >= 230  # with the 70 special-file cases of test_special_files: >= 300
+    assert len(ids) >= 300  # and the 14 /dev/null cases of test_special_files
 
 
 def test_judge_catches_what_it_should(tmp_path):

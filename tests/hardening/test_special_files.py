@@ -24,8 +24,8 @@ from pathlib import Path
 
 import pytest
 
+from groundstation.experiments.hostile.cases import WRITERS
 from groundstation.fileio import NOT_REPLACED, atomic_write_text, check_replaceable
-from missions import pathfile
 
 ROOT = Path(__file__).resolve().parents[2]
 DEADLINE_S = 120.0
@@ -65,50 +65,10 @@ def uavplan(*args: str, cwd: Path) -> subprocess.CompletedProcess[str]:
                     f"(blocked on a FIFO?); stderr: {e.stderr!r}")
 
 
-def _path_file(tmp: Path) -> Path:
-    src = tmp / "p.json"
-    src.write_text(pathfile.dumps({"scenario": "env1", "waypoints": [[8, 12, 10], [100, 150, 30], [185, 125, 15]]}))
-    return src
-
-
-def _wpl(tmp: Path) -> Path:
-    f = tmp / "m.waypoints"
-    f.write_text("QGC WPL 110\n0\t1\t0\t16\t0\t0\t0\t0\t47.397742\t8.545594\t488\t1\n"
-                 "1\t0\t3\t16\t0\t0\t0\t0\t47.3978\t8.5457\t20\t1\n"
-                 "2\t0\t3\t16\t0\t0\t0\t0\t47.3979\t8.5458\t20\t1\n")
-    return f
-
-
-# (name, argv builder(tmp, target), suffix the target needs)
-WRITERS: list[tuple[str, Callable[[Path, Path], list[str]], str]] = [
-    ("plan --out", lambda t, x: ["plan", "env1", "--planner", "fpapf", "--seed", "0", "--out", str(x)], ".json"),
-    ("plan --plot", lambda t, x: ["plan", "env1", "--planner", "fpapf", "--seed", "0", "--plot", str(x)], ".png"),
-    ("plan --rerun", lambda t, x: ["plan", "env1", "--planner", "fpapf", "--seed", "0", "--rerun", str(x)], ".rrd"),
-    ("export --out", lambda t, x: ["export", str(_path_file(t)), "--format", "plan", "--out", str(x)], ".plan"),
-    ("import --out", lambda t, x: ["import", str(_wpl(t)), "--scenario", "env1", "--out", str(x)], ".json"),
-    ("download --out", lambda t, x: ["download", "--connect", "udpout:127.0.0.1:9", "--timeout", "1",
-                                     "--out", str(x)], ".waypoints"),
-    ("verify --plot", lambda t, x: ["verify", str(_path_file(t)), "--controller", "pid", "--seed", "0",
-                                    "--plot", str(x)], ".png"),
-    ("verify --rerun", lambda t, x: ["verify", str(_path_file(t)), "--controller", "pid", "--seed", "0",
-                                     "--rerun", str(x)], ".rrd"),
-    ("bench reliability --json", lambda t, x: ["bench", "reliability", "--trials", "1", "--settings", "loss-0",
-                                               "--executor", "serial", "--no-progress", "--json", str(x)], ".json"),
-    ("bench tracking --json", lambda t, x: ["bench", "tracking", "--runs", "1", "--json", str(x)], ".json"),
-    ("bench terrain --json", lambda t, x: ["bench", "terrain", "--scenarios", "map1", "--planners", "pso",
-                                           "--runs", "1", "--iters", "2", "--executor", "serial",
-                                           "--json", str(x)], ".json"),
-    ("bench obstacles --json", lambda t, x: ["bench", "obstacles", "--scenarios", "env1", "--planners", "tapf",
-                                             "--runs", "1", "--executor", "serial", "--no-progress",
-                                             "--json", str(x)], ".json"),
-    ("bench cec2017 --json", lambda t, x: ["bench", "cec2017", "--methods", "pso", "--functions", "1", "--dim", "10",
-                                           "--runs", "1", "--iters", "2", "--executor", "serial",
-                                           "--no-progress", "--json", str(x)], ".json"),
-    ("bench cec2017 --runs-file", lambda t, x: ["bench", "cec2017", "--methods", "pso", "--functions", "1",
-                                                "--dim", "10", "--runs", "1", "--iters", "2",
-                                                "--executor", "serial", "--no-progress",
-                                                "--runs-file", str(x)], ".jsonl"),
-]
+# every writer command: groundstation.experiments.hostile.cases.WRITERS (the catalogue's
+# "special files" cases put each over a FIFO, socket, directory and private character device;
+# tests/hardening/test_hostile_inputs.py runs them). Here: /dev/null itself, after the same
+# command refused a private copy.
 WRITER_IDS = [w[0] for w in WRITERS]
 
 
@@ -193,14 +153,10 @@ def test_atomic_write_rechecks_before_the_rename(tmp_path, monkeypatch):
 
 
 # ----------------------------------------------------------------------------- commands
-# default run: a sample spread over writers and kinds; slow: the whole matrix
-_FAST = {("plan --out", "devnull"), ("export --out", "socket"), ("import --out", "fifo"),
-         ("download --out", "directory"), ("bench cec2017 --runs-file", "fifo")}
-
-
-MATRIX = [pytest.param(name, build, suffix, kind, id=f"{name}-{kind}",
-                       marks=() if (name, kind) in _FAST else pytest.mark.slow)
-          for name, build, suffix in WRITERS for kind in KINDS]
+# default run: one writer over /dev/null; slow: every writer
+MATRIX = [pytest.param(name, build, suffix, "devnull", id=f"{name}-devnull",
+                       marks=() if name == "plan --out" else pytest.mark.slow)
+          for name, build, suffix in WRITERS]
 
 
 @pytest.mark.parametrize(("name", "build", "suffix", "kind"), MATRIX)
