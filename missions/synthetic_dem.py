@@ -169,13 +169,16 @@ def write_synthetic_dem(path: str | os.PathLike[str], s: SyntheticDem) -> Path:
 
 def route_scenario_toml(dem_path: str | os.PathLike[str], *, dem_ref: str | None = None,
                         route_m: float = 20_000.0, agl_m: float = 150.0, margin_m: float = 1_000.0,
-                        ceiling_agl_m: float = 400.0, name: str = "dem-route") -> str:
+                        ceiling_agl_m: float = 400.0, agl_band: tuple[float, float] | None = None,
+                        name: str = "dem-route") -> str:
     """A terrain scenario over the DEM at ``dem_path``: a ``route_m`` straight-line route
     from south-west to north-east through the raster's centre (the frame's origin, home
     on the ground there), start and goal ``agl_m`` above the ground; bounds ``margin_m``
     around the route, from 10 m below the lowest ground to ``ceiling_agl_m`` above the
-    highest ground of the raster. ``dem_ref`` is the path written into the file
-    (default: ``dem_path``; relative paths resolve against the scenario's directory)."""
+    highest ground of the raster; ``agl_band`` ``(min, max)`` keeps the flight that many
+    metres above the ground (``altitude = {..., above_ground = true}``). ``dem_ref`` is the
+    path written into the file (default: ``dem_path``; relative paths resolve against the
+    scenario's directory)."""
     from missions.dem import place, raster_center_home, read_geotiff
 
     r = read_geotiff(Path(dem_path))
@@ -190,14 +193,16 @@ def route_scenario_toml(dem_path: str | os.PathLike[str], *, dem_ref: str | None
     lo, hi = t.min_height, t.max_height
     zs, zg = (float(t.height(p, p)) + agl_m for p in (-h, h))
     ref = dem_ref if dem_ref is not None else str(dem_path)
+    band = f", flight kept {agl_band[0]:g}-{agl_band[1]:g} m above the ground" if agl_band else ""
     desc = (f"Synthetic DEM route (issue 22): {route_m / 1000:g} km south-west to north-east over "
             f"{r.cells.shape[0]:,} x {r.cells.shape[1]:,} cells of {r.cell_e:g} m, start and goal "
-            f"{agl_m:g} m above the ground, ceiling {ceiling_agl_m:g} m above the highest ground. "
+            f"{agl_m:g} m above the ground{band}, ceiling {ceiling_agl_m:g} m above the highest ground. "
             "Made by tools/make_dem.py.")
     return "\n".join([
         f'name = "{name}"', 'kind = "terrain"', f'description = "{desc}"',
         f"bounds = {{ x = [{-b:.3f}, {b:.3f}], y = [{-b:.3f}, {b:.3f}], z = [{lo - 10:.3f}, {hi + ceiling_agl_m:.3f}] }}",
         f"start = [{-h:.3f}, {-h:.3f}, {zs:.3f}]", f"goal = [{h:.3f}, {h:.3f}, {zg:.3f}]",
+        *([f"altitude = {{ min = {agl_band[0]:g}, max = {agl_band[1]:g}, above_ground = true }}"] if agl_band else []),
         f"home = {{ lat = {home.lat:.9f}, lon = {home.lon:.9f}, alt = {home.alt:.3f} }}",
         "", "[terrain]", f"dem = {_toml_string(ref)}", 'nodata = "obstacle"', 'outside = "obstacle"', ""])
 

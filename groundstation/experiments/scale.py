@@ -19,7 +19,9 @@ Terrain rows (``terrain_cells > 0``, ``--terrain SIDE``): one synthetic DEM of `
 SIDE`` cells of 5 m (``missions.synthetic_dem``, seeded from ``seed``; 5,000 gives the
 issue's 25 million cells on a 25 km square) written to a temporary directory, and a
 straight-line route of ``terrain_route_m`` (20 km; shortened to what fits on a smaller
-raster) along its diagonal, start and goal 150 m above the ground. Every run loads the
+raster) along its diagonal, start and goal 150 m above the ground; with ``terrain_band``
+(default) the same route again with the flight kept 100-300 m above the ground (the
+issue's trial; ``planner, 100-300 m AGL`` rows). Every run loads the
 scenario afresh (the raster memory-mapped, ``missions.dem``) and plans at the planner's
 defaults (the paper's budget: pop 50, 300 iterations), so each run pays the one-off
 whole-raster scans (slope bound, highest cell) in its plan time. Reported per terrain
@@ -59,6 +61,8 @@ TERRAIN_MIN_CELLS, TERRAIN_MAX_CELLS = 400, 10_000
 TERRAIN_MARGIN_M = 1_000.0
 #: The issue's terrain target: exact within this plan time over >= 25 million cells.
 TERRAIN_TARGET_S = 5.0
+#: The second terrain row's altitude band above the ground (the issue's trial: 100-300 m).
+TERRAIN_BAND_M = (100.0, 300.0)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -73,6 +77,7 @@ class ScaleSettings:
     terrain_cells: int = 0  # DEM side in cells; 0: no terrain rows
     terrain_planners: tuple[str, ...] = ()  # () -> the terrain default planner
     terrain_route_m: float = 20_000.0
+    terrain_band: bool = True  # also the route with the flight kept TERRAIN_BAND_M above the ground
 
     def __post_init__(self) -> None:
         if any(n < 1 for n in self.sizes) or not (self.sizes or self.terrain_cells):
@@ -99,6 +104,7 @@ class ScaleSettings:
         if self.terrain_cells:
             d["terrain"] = {"dem_side_cells": self.terrain_cells, "cell_m": TERRAIN_CELL_M,
                             "planners": list(self.terrain_planner_names), "route_m": self.terrain_route_m,
+                            "agl_band_m": list(TERRAIN_BAND_M) if self.terrain_band else None,
                             "budget": "planner defaults (the paper's: pop 50, 300 iterations)"}
         return d
 
@@ -238,10 +244,10 @@ class ScaleReport:
         lines = ["", f"terrain: synthetic DEM {d['side']:,} x {d['side']:,} cells of {d['cell_m']:g} m "
                      f"({d['cells'] / 1e6:g} M cells, {d['file_mb']:.0f} MB, written in {d['write_s']:.1f} s), "
                      f"{d['route_m'] / 1000:g} km route, paper's budget",
-                 f"  {'planner':<12} {'success':>8} {'length m':>9} {'time s':>8} {'worst s':>8} {'ms/m':>7} "
+                 f"  {'planner':<26} {'success':>8} {'length m':>9} {'time s':>8} {'worst s':>8} {'ms/m':>7} "
                  f"{'load s':>7} {'peak MB':>8}"]
         for p, c in self.terrain["table"].items():
-            lines.append(f"  {p:<12} {c['successes']:>4}/{c['runs']:<3} {_f(c['length'], '.0f'):>9} "
+            lines.append(f"  {p:<26} {c['successes']:>4}/{c['runs']:<3} {_f(c['length'], '.0f'):>9} "
                          f"{c['time_s']:>8.2f} {c['time_max_s']:>8.2f} {_f(c['time_per_m_ms'], '.3f'):>7} "
                          f"{c['load_s']:>7.2f} {c['peak_rss_mb']:>8.0f}")
         return lines
@@ -278,7 +284,7 @@ def run_scale(settings: ScaleSettings, *, progress: Any = None) -> ScaleReport:
     if s.sizes:
         _warm_up(order)
     t0 = time.perf_counter()
-    n_terrain = len(s.terrain_planner_names) * s.seeds if s.terrain_cells else 0
+    n_terrain = len(_terrain_variants(s)) * len(s.terrain_planner_names) * s.seeds if s.terrain_cells else 0
     if progress is not None:
         progress.start("bench scale", len(s.sizes) * s.seeds + n_terrain, 0)
     table: dict[int, dict[str, dict[str, Any]]] = {}
@@ -300,7 +306,7 @@ def run_scale(settings: ScaleSettings, *, progress: Any = None) -> ScaleReport:
                 progress.advance(_Done(all(r[-1]["success"] for r in runs.values())))
         table[n] = aggregate({p: runs[p] for p in s.planners}, _peak_rss_mb())
         all_runs[n] = {p: runs[p] for p in s.planners}
-    terrain = _run_terrain(s, root, progress) if s.terrain_cells else None
+    terrain = _run_terrain(s, progress) if s.terrain_cells else None
     if progress is not None:
         progress.close()
     return ScaleReport(s, table, all_runs, time.perf_counter() - t0, terrain)
@@ -313,8 +319,17 @@ def terrain_route_m(s: ScaleSettings) -> float:
     return float(min(s.terrain_route_m, math.floor(2 * math.sqrt(2) * half)))
 
 
-def _run_terrain(s: ScaleSettings, root: np.random.SeedSequence, progress: Any) -> dict[str, Any]:
-    """The terrain rows (see the module docstring): one DEM, ``s.seeds`` runs per planner."""
+def _terrain_variants(s: ScaleSettings) -> list[tuple[str, tuple[float, float] | None]]:
+    """(row suffix, AGL band) of the terrain scenarios: the route, and with the band."""
+    out: list[tuple[str, tuple[float, float] | None]] = [("", None)]
+    if s.terrain_band:
+        out.append((f", {TERRAIN_BAND_M[0]:g}-{TERRAIN_BAND_M[1]:g} m AGL", TERRAIN_BAND_M))
+    return out
+
+
+def _run_terrain(s: ScaleSettings, progress: Any) -> dict[str, Any]:
+    """The terrain rows (see the module docstring): one DEM, ``s.seeds`` runs per planner
+    and scenario variant."""
     import tempfile
     from pathlib import Path
 
@@ -323,6 +338,7 @@ def _run_terrain(s: ScaleSettings, root: np.random.SeedSequence, progress: Any) 
 
     route = terrain_route_m(s)
     _warm_up_terrain(s.terrain_planner_names)
+    runs: dict[str, list[dict[str, Any]]] = {}
     with tempfile.TemporaryDirectory(prefix="uavplan-scale-dem-") as tmp:
         f = Path(tmp) / "dem.tif"
         t0 = time.perf_counter()
@@ -330,25 +346,26 @@ def _run_terrain(s: ScaleSettings, root: np.random.SeedSequence, progress: Any) 
         dem = {"side": s.terrain_cells, "cells": s.terrain_cells**2, "cell_m": TERRAIN_CELL_M,
                "file_mb": f.stat().st_size / 1e6, "write_s": time.perf_counter() - t0, "route_m": route,
                "seed": s.seed}
-        text = route_scenario_toml(f, dem_ref=f.name, route_m=route, margin_m=TERRAIN_MARGIN_M)
-        runs: dict[str, list[dict[str, Any]]] = {}
-        seqs = np.random.SeedSequence([s.seed, 22]).spawn(len(s.terrain_planner_names))
-        for p, pseq in zip(s.terrain_planner_names, seqs, strict=True):
-            runs[p] = []
+        variants = _terrain_variants(s)
+        seqs = np.random.SeedSequence([s.seed, 22]).spawn(len(variants) * len(s.terrain_planner_names))
+        jobs = [(suffix, band, p) for suffix, band in variants for p in s.terrain_planner_names]
+        for (suffix, band, p), pseq in zip(jobs, seqs, strict=True):
+            text = route_scenario_toml(f, dem_ref=f.name, route_m=route, margin_m=TERRAIN_MARGIN_M, agl_band=band)
+            rs = runs[p + suffix] = []
             for seq in pseq.spawn(s.seeds):
                 t1 = time.perf_counter()
                 sc = loads(text, source=str(Path(tmp) / "route.toml"), base_dir=Path(tmp))
                 load_s = time.perf_counter() - t1
                 r = _run(sc, p, np.random.default_rng(seq), None)
-                runs[p].append(r | {"load_s": load_s})
+                rs.append(r | {"load_s": load_s})
                 del sc
                 if progress is not None:
                     progress.advance(_Done(r["success"]))
     table = {}
-    for p, rs in runs.items():
-        cell = aggregate({p: rs}, _peak_rss_mb())[p]
+    for row, rs in runs.items():
+        cell = aggregate({row: rs}, _peak_rss_mb())[row]
         cell |= {"time_max_s": max(r["runtime_s"] for r in rs), "load_s": _mean([r["load_s"] for r in rs])}
-        table[p] = cell
+        table[row] = cell
     return {"dem": dem, "table": table, "runs": runs}
 
 

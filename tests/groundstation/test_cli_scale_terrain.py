@@ -23,7 +23,8 @@ def test_terrain_rows_alone(tmp_path):
     doc = json.loads(out.read_text())
     assert doc["table"] == {} and doc["settings"]["terrain"]["dem_side_cells"] == 400
     t = doc["terrain"]
-    cell = t["table"]["ahapso"]  # the terrain default planner
+    assert set(t["table"]) == {"ahapso", "ahapso, 100-300 m AGL"}  # the terrain default, without and with the band
+    cell = t["table"]["ahapso"]
     assert cell["runs"] == 1 and cell["successes"] == 1 and cell["peak_rss_mb"] > 0
     assert cell["time_per_m_ms"] > 0 and cell["time_max_s"] >= cell["time_s"] > 0
     assert t["dem"]["cells"] == 160_000 and t["dem"]["route_m"] == terrain_route_m(ScaleSettings(sizes=(), terrain_cells=400))

@@ -192,3 +192,14 @@ def test_truncated_raster_is_one_clear_error(dem, tmp_path):
     f.write_bytes(dem.read_bytes()[:1_000_000])  # header intact, cells cut
     with pytest.raises(DemError, match="truncated: the raster's cells end at byte"):
         read_geotiff(f)
+
+
+def test_route_scenario_with_an_agl_band(dem):
+    from missions.scenarios import loads
+    from missions.synthetic_dem import route_scenario_toml
+
+    sc = loads(route_scenario_toml(dem, dem_ref=dem.name, route_m=4000, agl_band=(100.0, 300.0)),
+               source="r.toml", base_dir=dem.parent)
+    assert sc.altitude.above_ground and (sc.altitude.min, sc.altitude.max) == (100.0, 300.0)
+    assert "kept 100-300 m above the ground" in sc.description
+    assert load_scenario_text(dem).altitude is None
