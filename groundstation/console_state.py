@@ -126,7 +126,26 @@ class ConsoleTelemetry:
     dist_next_m: float = math.nan
     dist_home_m: float = math.nan
     last_text: str = ""
+    energy_used_wh: float = math.nan  # since arming (this flight, or the last one when disarmed)
+    battery_used_pct: float = math.nan
+    last_flight: FlightRecord | None = None  # the flight that ended last (None while armed)
+    tracking_error_m: float = math.nan  # distance to the mission's polyline
     alarms: tuple[Alarm, ...] = ()  # active and not dismissed, most urgent first
+
+
+@dataclass(frozen=True, kw_only=True)
+class FlightRecord:
+    """What one flight (arming to disarming) took, from the vehicle's own reports.
+
+    ``energy_wh`` from BATTERY_STATUS ``energy_consumed``; without it from
+    ``current_consumed`` at the mean pack voltage; NaN when the vehicle reports neither.
+    ``used_pct`` is the fall of the remaining charge (whole percent on MAVLink).
+    """
+
+    armed_s: float  # vehicle clock, arming to disarming
+    in_air_s: float
+    energy_wh: float
+    used_pct: float
 
 
 @dataclass
@@ -163,6 +182,12 @@ class _Raw:
     failsafe_text: str = ""
     fence_text: str = ""
     home_geo: tuple[float, float, float] | None = None
+    energy_hj: float = math.nan  # BATTERY_STATUS energy_consumed (hJ) since the vehicle's power-on
+    consumed_mah: float = math.nan  # BATTERY_STATUS current_consumed (mAh)
+    at_arm: tuple[float, float, float] = (math.nan, math.nan, math.nan)  # pct, hJ, mAh when it armed
+    at_arm_air: float = 0.0  # time in air before this flight
+    post_flight: bool = False  # disarmed, the flight's final battery report not in yet
+    last_flight: FlightRecord | None = None
     battery_samples: deque[tuple[float, float]] = field(default_factory=lambda: deque(maxlen=600))
 
 
@@ -191,6 +216,8 @@ class ConsoleState:
         self.connected = True
         self.raw = _Raw()
         self.items_local: np.ndarray = np.zeros((0, 3))  # (n, 3) scenario ENU of each item, NaN if none
+        #: (m, 3) what the vehicle is to fly: the launch point, then every positioned item
+        self.track_reference: np.ndarray = np.zeros((0, 3))
         self.fence: list[Any] = []  # sitl.emulator.geofence.FenceShape of the uploaded fence
         self._fence_home: Any = None
         self._dismissed: set[str] = set()
@@ -221,6 +248,12 @@ class ConsoleState:
                     continue
                 out[i] = geodetic_to_enu(sc.home, g[:, 0], g[:, 1], g[:, 2]).reshape(3)
         self.items_local = out
+        fin = out[np.all(np.isfinite(out), axis=1)]
+        if sc is not None and len(fin):
+            launch = geodetic_to_enu(sc.home, *mission.home).reshape(1, 3)
+            self.track_reference = np.concatenate([launch, fin]) if np.all(np.isfinite(launch)) else fin
+        else:
+            self.track_reference = fin
         from planners.scenario import Home
         from sitl.emulator.geofence import fence_shapes
 
@@ -247,6 +280,12 @@ class ConsoleState:
             r.armed_boot_s = r.boot_s
             r.battery_samples.clear()
             self._dismissed.clear()
+            r.at_arm = (r.battery_pct, r.energy_hj, r.consumed_mah)
+            r.at_arm_air = self._in_air_s()
+            r.post_flight = False
+        elif r.armed and not armed:
+            r.post_flight = True
+            r.last_flight = self._flight_record(armed_s=self.flight_time_s())
         r.armed = armed
         r.mode = mode_name(m.autopilot, m.custom_mode)
         r.system_status = int(m.system_status)
@@ -281,11 +320,44 @@ class ConsoleState:
         if b is None:
             return
         r = self.raw
+        if m.get_type() == "BATTERY_STATUS":
+            if m.energy_consumed >= 0:
+                r.energy_hj = float(m.energy_consumed)
+            if m.current_consumed >= 0:
+                r.consumed_mah = float(m.current_consumed)
         if m.get_type() == "SYS_STATUS" and math.isnan(b.remaining_pct) and math.isfinite(r.battery_pct):
             return
         r.battery_v, r.battery_pct = b.voltage_v, b.remaining_pct
         if math.isfinite(b.remaining_pct) and math.isfinite(r.boot_s) and r.armed:
             r.battery_samples.append((r.boot_s, b.remaining_pct))
+        if m.get_type() == "BATTERY_STATUS" and not r.armed and r.last_flight is not None and r.post_flight:
+            # the first report after disarming counts the flight's last moments (the one
+            # before it is up to a stream period old)
+            r.post_flight = False
+            r.last_flight = self._flight_record(armed_s=r.last_flight.armed_s)
+
+    def energy_used(self) -> tuple[float, float]:
+        """(Wh, %) used since arming: the flight so far, or the last one when disarmed
+        (NaN before any report)."""
+        r = self.raw
+        pct0, hj0, mah0 = r.at_arm
+        used_pct = pct0 - r.battery_pct
+        if math.isfinite(hj0) and math.isfinite(r.energy_hj):
+            wh = (r.energy_hj - hj0) * 100.0 / 3600.0
+        elif math.isfinite(mah0) and math.isfinite(r.consumed_mah) and math.isfinite(r.battery_v):
+            wh = (r.consumed_mah - mah0) / 1000.0 * r.battery_v
+        else:
+            wh = math.nan
+        return wh, used_pct
+
+    def _flight_record(self, *, armed_s: float) -> FlightRecord:
+        wh, pct = self.energy_used()
+        return FlightRecord(armed_s=armed_s, in_air_s=self._in_air_s() - self.raw.at_arm_air,
+                            energy_wh=wh, used_pct=pct)
+
+    def _in_air_s(self) -> float:
+        r = self.raw
+        return r.air_total_s + (max(r.boot_s - r.air_boot_s, 0.0) if math.isfinite(r.air_boot_s) else 0.0)
 
     def _gps(self, m: Any) -> None:
         r = self.raw
@@ -346,6 +418,12 @@ class ConsoleState:
             return None
         return np.asarray(geodetic_to_enu(sc.home, r.lat, r.lon, r.amsl), dtype=float).reshape(3)
 
+    def tracking_error(self, local: Any) -> float:
+        """Distance (m) of a local point from :attr:`track_reference` (NaN without a mission)."""
+        if local is None or len(self.track_reference) == 0:
+            return math.nan
+        return float(polyline_distance(np.asarray(local, dtype=float)[None], self.track_reference)[0])
+
     def flight_time_s(self) -> float:
         """Vehicle-clock seconds since arming (0 when disarmed or unknown)."""
         r = self.raw
@@ -393,7 +471,8 @@ class ConsoleState:
             tgt = self.items_local[r.current]
             if np.all(np.isfinite(tgt)):
                 dist_next = float(np.linalg.norm(tgt - local))
-        in_air = r.air_total_s + (max(r.boot_s - r.air_boot_s, 0.0) if math.isfinite(r.air_boot_s) else 0.0)
+        in_air = self._in_air_s()
+        used_wh, used_pct = self.energy_used() if r.armed or r.last_flight is not None else (math.nan, math.nan)
         snap = ConsoleTelemetry(
             connected=self.connected, link_ok=link_ok, data_age_s=age, mode=r.mode, armed=r.armed,
             landed=r.landed, lat_deg=r.lat, lon_deg=r.lon, amsl_m=r.amsl, rel_alt_m=r.rel_alt, agl_m=agl,
@@ -402,7 +481,9 @@ class ConsoleState:
             battery_pct=r.battery_pct, battery_left_s=self._battery_left_s(),
             gps_fix=GPS_FIX.get(r.gps_fix, "") if r.gps_fix >= 0 else "", satellites=r.satellites, hdop=r.hdop,
             time_in_air_s=in_air, flight_time_s=self.flight_time_s(), current=r.current, total=r.total,
-            reached=frozenset(r.reached), dist_next_m=dist_next, dist_home_m=dist_home, last_text=r.last_text)
+            reached=frozenset(r.reached), dist_next_m=dist_next, dist_home_m=dist_home, last_text=r.last_text,
+            energy_used_wh=used_wh, battery_used_pct=used_pct, last_flight=None if r.armed else r.last_flight,
+            tracking_error_m=self.tracking_error(local))
         return replace(snap, alarms=self._alarms(snap, local, home_local))
 
     # -- alarms ----------------------------------------------------------------------------
@@ -496,6 +577,22 @@ _HANDLERS: dict[str, Callable[[ConsoleState, Any], None]] = {
 MESSAGE_TYPES: tuple[str, ...] = tuple(_HANDLERS)
 
 
+def polyline_distance(points: Any, polyline: Any) -> np.ndarray:
+    """Distance (m) of each point (k, 3) from a polyline (m, 3): the tracking error of a
+    flown track against the mission it flies. Shape (k,); NaN for an empty polyline."""
+    p = np.asarray(points, dtype=float).reshape(-1, 3)
+    q = np.asarray(polyline, dtype=float).reshape(-1, 3)
+    if len(q) == 0:
+        return np.full(len(p), math.nan)
+    if len(q) == 1:
+        return np.asarray(np.linalg.norm(p - q[0], axis=1))
+    a, ab = q[:-1], np.diff(q, axis=0)  # (s, 3)
+    L2 = np.maximum(np.einsum("ij,ij->i", ab, ab), 1e-12)
+    t = np.clip(np.einsum("ksj,sj->ks", p[:, None, :] - a[None], ab) / L2, 0.0, 1.0)  # (k, s)
+    d = np.linalg.norm(a[None] + t[..., None] * ab[None] - p[:, None, :], axis=2)
+    return np.asarray(d.min(axis=1))
+
+
 def fmt_duration(s: float) -> str:
     """``m:ss`` (``h:mm:ss`` past an hour); ``-`` when unknown."""
     if not math.isfinite(s) or s < 0:
@@ -505,5 +602,5 @@ def fmt_duration(s: float) -> str:
     return f"{h}:{rem // 60:02d}:{rem % 60:02d}" if h else f"{rem // 60}:{rem % 60:02d}"
 
 
-__all__ = ["ALARM_KEYS", "GPS_FIX", "MESSAGE_TYPES", "Alarm", "AlarmLimits", "ConsoleState", "ConsoleTelemetry",
-           "fmt_duration"]
+__all__ = ["ALARM_KEYS", "GPS_FIX", "MESSAGE_TYPES", "Alarm", "AlarmLimits", "ConsoleState",
+           "ConsoleTelemetry", "FlightRecord", "fmt_duration", "polyline_distance"]

@@ -143,18 +143,93 @@ class _Canvas:
 
 def _polyline_cells(view: MapView, width: int, height: int, path: FloatArray) -> tuple[NDArray[np.int_], NDArray[np.int_]]:
     """Cells a polyline crosses (sampled at a third of a cell), inside the map only."""
+    col, row, _ = _polyline_cells_legs(view, width, height, path)
+    return col, row
+
+
+def _polyline_cells_legs(view: MapView, width: int, height: int,
+                         path: FloatArray) -> tuple[NDArray[np.int_], NDArray[np.int_], NDArray[np.int_]]:
+    """As :func:`_polyline_cells`, with the index of the point each sample's leg starts at."""
     p = np.asarray(path, dtype=float)[:, :2]
     if len(p) == 1:
-        pts = p
+        pts, i = p, np.zeros(1, dtype=int)
     else:
         step = view.span_x / width / 3
         seg = np.diff(p, axis=0)
-        n = np.maximum(np.ceil(np.linalg.norm(seg, axis=1) / step).astype(int), 1)
+        with np.errstate(invalid="ignore"):
+            n = np.clip(np.ceil(np.nan_to_num(np.linalg.norm(seg, axis=1) / step)), 1, 100_000).astype(int)
         t = np.concatenate([np.arange(k) / k for k in n])
         i = np.repeat(np.arange(len(seg)), n)
         pts = np.vstack([p[i] + t[:, None] * seg[i], p[-1:]])
+        i = np.concatenate([i, [len(p) - 1]])
     col, row, ok = world_to_cell(view, width, height, pts)
-    return col[ok], row[ok]
+    return col[ok], row[ok], i[ok]
+
+
+# ----------------------------------------------------------------------------- the trail
+#: What the flown trail's colour shows (``b`` switches): height above ground, tracking error.
+TRAIL_MODES = ("agl", "error")
+#: AGL bins, low (red: under the console's terrain alarm) to high.
+AGL_COLOURS = ("red1", "orange1", "yellow1", "green3", "deep_sky_blue1")
+#: Tracking-error bins, small to large; lower edges (m) around the 2 m acceptance radius.
+ERROR_COLOURS = ("green3", "yellow1", "orange1", "red1", "magenta")
+ERROR_EDGES_M = (0.0, 1.0, 2.0, 4.0, 8.0)
+#: The narrowest AGL bin: the console's terrain alarm (``AlarmLimits.terrain_clearance_m``).
+AGL_MIN_STEP_M = 5.0
+
+
+def trail_values(scenario: Scenario, trail: ArrayLike, mode: str,
+                 reference: ArrayLike | None = None) -> FloatArray:
+    """Per trail point (k, 3): its height above the scenario's ground (``agl``) or its
+    distance from ``reference``, the mission's polyline (``error``; NaN without one)."""
+    from groundstation.console_state import polyline_distance
+
+    p = np.asarray(trail, dtype=float).reshape(-1, 3)
+    if mode == "agl":
+        with np.errstate(invalid="ignore"):
+            return np.asarray(p[:, 2] - np.asarray(scenario.terrain_height(p[:, 0], p[:, 1]), dtype=float))
+    if mode == "error":
+        ref = np.zeros((0, 3)) if reference is None else np.asarray(reference, dtype=float).reshape(-1, 3)
+        return np.asarray(polyline_distance(p, ref), dtype=float)
+    raise ValueError(f"trail mode must be one of {TRAIL_MODES}, got {mode!r}")
+
+
+def _nice_step(x: float) -> float:
+    """The smallest 1, 2 or 5 x 10^k at or above ``x`` (> 0)."""
+    k = 10 ** math.floor(math.log10(x))
+    return next(m * k for m in (1, 2, 5, 10) if m * k >= x * (1 - 1e-9))
+
+
+def trail_bins(values: ArrayLike, mode: str) -> tuple[tuple[float, ...], tuple[str, ...]]:
+    """Lower edges of the colour bins and their colours: fixed for the tracking error,
+    for AGL five round steps (at least :data:`AGL_MIN_STEP_M`) that cover what was flown."""
+    if mode == "error":
+        return ERROR_EDGES_M, ERROR_COLOURS
+    v = np.asarray(values, dtype=float)
+    hi = float(np.nanmax(v)) if np.isfinite(v).any() else 0.0
+    step = max(_nice_step(hi / len(AGL_COLOURS)) if hi > 0 else 0.0, AGL_MIN_STEP_M)
+    return tuple(step * k for k in range(len(AGL_COLOURS))), AGL_COLOURS
+
+
+def trail_colours(values: ArrayLike, mode: str) -> list[str]:
+    """One colour per trail point (grey where the value is unknown)."""
+    v = np.asarray(values, dtype=float)
+    edges, colours = trail_bins(v, mode)
+    k = np.clip(np.searchsorted(np.asarray(edges), np.nan_to_num(v, nan=0.0), side="right") - 1, 0, len(colours) - 1)
+    return [colours[j] if np.isfinite(x) else "grey50" for j, x in zip(k, v, strict=True)]
+
+
+def trail_legend(mode: str, values: ArrayLike) -> Text:
+    """``∘ AGL m <5 5 10 15 20+`` with each edge in its bin's colour (the map's legend)."""
+    edges, colours = trail_bins(values, mode)
+    out = Text(no_wrap=True, overflow="ellipsis")
+    out.append("∘ " + ("AGL m" if mode == "agl" else "track err m"), style="bold")
+    for i, (e, c) in enumerate(zip(edges, colours, strict=True)):
+        label = f"<{edges[1]:g}" if i == 0 else f"{e:g}+" if i == len(edges) - 1 else f"{e:g}"
+        out.append(" ")
+        out.append(f"■{label}", style=c)
+    out.append(" (b)", style="grey62")
+    return out
 
 
 @dataclass(frozen=True)
@@ -186,7 +261,8 @@ def render_map(scenario: Scenario, paths: Sequence[MapPath] | Sequence[ArrayLike
                height: int = 24, *, view: MapView | None = None, vehicle: ArrayLike | None = None,
                trail: ArrayLike | None = None, violation: ArrayLike | None = None,
                target: ArrayLike | None = None, t_s: float = 0.0, contours: bool = True,
-               decorations: bool = True, cursor: ArrayLike | None = None) -> Text:
+               decorations: bool = True, cursor: ArrayLike | None = None,
+               trail_colours: Sequence[str] | None = None, picked: ArrayLike | None = None) -> Text:
     """Top-down map of ``scenario`` in ``width x height`` cells.
 
     Parameters
@@ -205,10 +281,15 @@ def render_map(scenario: Scenario, paths: Sequence[MapPath] | Sequence[ArrayLike
         A scale bar (bottom left) and a north arrow (top right).
     cursor
         A point (2 or 3,) marked ``✛`` (the map's cursor).
+    trail_colours
+        One colour per trail point (:func:`trail_colours`); white without.
+    picked
+        A waypoint (3,) being moved by the cursor, marked ``◆``.
 
     Legend: terrain shading (dark green low, light high) with ``·`` contours; ``█`` cylinder;
     ``○`` ring of a radar's range, ``R`` the radar; ``◍`` moving obstacle; ``S`` start,
-    ``G`` goal; ``•`` waypoint and ``·`` leg of a path; ``@`` the vehicle, ``+`` its target.
+    ``G`` goal; ``•`` waypoint and ``·`` leg of a path; ``@`` the vehicle, ``+`` its target;
+    ``∘`` the flown trail; ``✛`` the cursor, ``◆`` a waypoint it is moving.
     """
     width, height = max(int(width), 1), max(int(height), 1)
     v = view or fit_view(scenario, width, height)
@@ -264,13 +345,21 @@ def render_map(scenario: Scenario, paths: Sequence[MapPath] | Sequence[ArrayLike
         col, row, ok = world_to_cell(v, width, height, pts)
         cv.put(col[ok], row[ok], "•", f"bold {mpth.colour}")
     if trail is not None and len(np.atleast_2d(trail)) > 1:
-        col, row = _polyline_cells(v, width, height, np.atleast_2d(np.asarray(trail, dtype=float)))
-        cv.put(col, row, "∘", "white")
+        tr = np.atleast_2d(np.asarray(trail, dtype=float))
+        col, row, leg = _polyline_cells_legs(v, width, height, tr)
+        if trail_colours is not None and len(trail_colours) == len(tr):
+            tc = np.asarray(trail_colours, dtype=object)
+            for c in set(trail_colours):
+                sel = tc[leg] == c
+                cv.put(col[sel], row[sel], "∘", str(c))
+        else:
+            cv.put(col, row, "∘", "white")
     for end, ch, style in ((scenario.start, "S", "bold black on bright_green"),
                            (scenario.goal, "G", "bold black on bright_red")):
         col, row, _ = world_to_cell(v, width, height, np.asarray(end))
         cv.put(col, row, ch, style)
-    for p, ch, style in ((target, "+", "bold bright_white"), (violation, "X", "bold white on magenta"),
+    for p, ch, style in ((target, "+", "bold bright_white"), (picked, "◆", "bold bright_white"),
+                         (violation, "X", "bold white on magenta"),
                          (vehicle, "@", "bold black on bright_white"), (cursor, "✛", "bold bright_yellow")):
         if p is not None:
             col, row, _ = world_to_cell(v, width, height, np.asarray(p, dtype=float))
@@ -307,11 +396,14 @@ def _fix_styles(cv: _Canvas) -> Text:
     return cv.to_text()
 
 
-def map_legend(paths: Sequence[MapPath]) -> Text:
-    """One line: the colour of each path's label (active one in bold)."""
+def map_legend(paths: Sequence[MapPath], trail: Text | None = None) -> Text:
+    """One line: the colour of each path's label (active one in bold), then the trail's
+    colours (:func:`trail_legend`) when there is a trail."""
     out = Text(no_wrap=True, overflow="ellipsis")
+    if trail is not None:
+        out.append_text(trail)
     for i, p in enumerate(paths):
-        if i:
+        if i or trail is not None:
             out.append("  ")
         out.append("■ ", style=p.colour)
         out.append(p.label or f"path {i + 1}", style="bold" if p.active else "")
@@ -570,6 +662,8 @@ def telemetry_lines(t: Any, *, url: str = "", connected: bool = False,
     speed = f"{_f(t.ground_speed_mps, '.1f', ' m/s')}  climb {_f(t.climb_mps, '+.1f', ' m/s')}  hdg {hdg}"
     batt = (f"{_f(t.battery_pct, '.0f', '%')}  {_f(t.battery_v, '.2f', ' V')}  "
             f"{fmt_duration(t.battery_left_s)} left")
+    if math.isfinite(t.energy_used_wh):
+        batt += f"  used {t.energy_used_wh:.1f} Wh"
     gps = (f"{t.gps_fix or '-'}  {t.satellites if t.satellites >= 0 else '-'} sats  "
            f"HDOP {_f(t.hdop, '.1f')}")
     n_items = t.total or total
@@ -653,6 +747,54 @@ def waypoint_rows(scenario: Scenario, path: ArrayLike) -> list[list[str]]:
             for i, ((x, y, z), g, c) in enumerate(zip(p, ground, clear, strict=True))]
 
 
+def cursor_text(scenario: Scenario, xy: ArrayLike, *, near: str = "") -> str:
+    """The map cursor's readout: lat/lon, local E/N and the ground there (plus ``near``,
+    e.g. the waypoint under it)."""
+    from missions.convert import enu_to_geodetic
+
+    x, y = (float(c) for c in np.asarray(xy, dtype=float)[:2])
+    with np.errstate(invalid="ignore"):
+        g = float(np.asarray(scenario.terrain_height(x, y)))
+    lat, lon, _ = (float(c) for c in enu_to_geodetic(scenario.home, np.array([x, y, g if math.isfinite(g) else 0.0])))
+    text = f"cursor {lat:.6f}, {lon:.6f}  E {x:,.0f} N {y:,.0f} m  ground {_f(g, ',.0f', ' m')}"
+    return text + (f"  {near}" if near else "")
+
+
+def energy_text(est: Any) -> str:
+    """``1.13 min, 4.17 Wh (5.6% battery)`` of a
+    :class:`groundstation.pipeline.energy.EnergyEstimate`."""
+    if est is None or not math.isfinite(est.time_s):
+        return "no estimate"
+    return (f"{fmt_num(est.time_s / 60, 3)} min, {fmt_num(est.energy_wh, 3)} Wh "
+            f"({fmt_num(est.battery_pct, 2)}% battery)")
+
+
+def energy_phases(est: Any) -> str:
+    """``takeoff 0:03, climb 0:00, cruise 0:51, landing 0:10`` (empty when unknown)."""
+    from groundstation.console_state import fmt_duration
+
+    if est is None or not est.phases:
+        return ""
+    return ", ".join(f"{k} {fmt_duration(t)}" for k, (t, _) in est.phases.items())
+
+
+def flown_text(flight: Any, est: Any = None) -> str:
+    """What the last flight took (armed time, energy, battery used), against the estimate
+    when there is one: ``flown 1:05 armed, 4.17 Wh (6% battery); estimated 1:05, 3.99 Wh:
+    estimate/flown time 0.99, energy 0.96``."""
+    from groundstation.console_state import fmt_duration
+
+    text = (f"flown {fmt_duration(flight.armed_s)} armed, {_f(flight.energy_wh, '.2f', ' Wh')} "
+            f"({_f(flight.used_pct, '.0f', '%')} battery)")
+    if est is not None and math.isfinite(est.time_s):
+        rt = est.time_s / flight.armed_s if flight.armed_s > 0 else math.nan
+        re_ = est.energy_wh / flight.energy_wh if math.isfinite(flight.energy_wh) and flight.energy_wh > 0 \
+            else est.battery_pct / flight.used_pct if flight.used_pct > 0 else math.nan
+        text += (f"; estimated {fmt_duration(est.time_s)}, {fmt_num(est.energy_wh, 3)} Wh: "
+                 f"estimate/flown time {_f(rt, '.2f')}, energy {_f(re_, '.2f')}")
+    return text
+
+
 def symbol_legend(scenario: Scenario) -> str:
     """The map's symbols that this scenario uses."""
     parts = ["@ vehicle", "+ target", "∘ flown", "S start", "G goal", "• waypoint"]
@@ -703,6 +845,8 @@ def progress_text(done: int, total: int, best: float, label: str = "iteration") 
 
 
 __all__ = [
+    "AGL_COLOURS", "ERROR_COLOURS", "ERROR_EDGES_M", "TRAIL_MODES", "cursor_text", "energy_phases", "energy_text",
+    "flown_text", "trail_bins", "trail_colours", "trail_legend", "trail_values",
     "COMMAND_NAMES", "MISSION_COLUMNS", "WAYPOINT_COLUMNS", "alarm_text", "mission_mark", "mission_rows",
     "scale_bar_cells", "symbol_legend", "telemetry_lines", "waypoint_rows",
     "CELL_ASPECT", "COST_COLUMNS", "MapPath", "MapView", "PATH_COLOURS", "VERIFY_COLUMNS", "arc_samples",

@@ -54,6 +54,7 @@ from groundstation.pipeline.checks import (
 from groundstation.tui import formatting as fm
 from groundstation.tui.widgets import (
     CostTable,
+    IntegerInput,
     MapWidget,
     MissionTable,
     ProfileWidget,
@@ -117,6 +118,7 @@ class ScenarioScreen(Screen):
         Binding("L", "land", "Land (asks)", show=False),
         Binding("a", "acknowledge", "Acknowledge alarms", show=False),
         Binding("m", "focus_map", "Focus map", show=False),
+        Binding("b", "trail_mode", "Trail colour: AGL / tracking error", show=False),
         Binding("right_square_bracket", "cycle('#planner', 1)", "Next planner", show=False),
         Binding("left_square_bracket", "cycle('#planner', -1)", "Previous planner", show=False),
         Binding("t", "cycle('#controllers', 1)", "Next verify controller set", show=False),
@@ -128,6 +130,11 @@ class ScenarioScreen(Screen):
         Binding("question_mark", "app.help", "Help"),
         Binding("escape", "back", "Back"),
     ]
+
+    #: The footer's keys (short names): on the ground planning and the link, in flight the
+    #: flight commands (every key works in both; the help screen lists all of them)
+    FOOTER_GROUND = {"plan": "Plan", "verify": "Verify", "connect": "Connect", "upload": "Upload", "start": "Start"}
+    FOOTER_FLIGHT = {"hold": "Hold", "resume": "Resume", "rtl": "RTL", "land": "Land", "plan": "Plan"}
 
     #: CSS classes by terminal size: 80x24 folds the side panel's extras (app.tcss)
     HORIZONTAL_BREAKPOINTS = [(0, "-narrow"), (120, "-wide")]
@@ -162,6 +169,13 @@ class ScenarioScreen(Screen):
         self.alarm_ages: dict[str, list[float]] = {}
         self._transfer = False
         self._drawn_t = -1e9  # monotonic time the map and side view last took the vehicle
+        self.picked: tuple[str, int] | None = None  # (path label, waypoint index) the map cursor moves
+        self.estimates: dict[str, Any] = {}  # label -> EnergyEstimate of its checked mission
+        self.flight_estimate: Any = None  # EnergyEstimate of the mission uploaded last
+        self.flights: list[Any] = []  # console FlightRecords of the flights that ended, in order
+        self._footer_armed: bool | None = None
+        self._map_paths: list[fm.MapPath] = []
+        self._legend_plain = ""
 
     # -- layout ---------------------------------------------------------------------------
     def compose(self) -> ComposeResult:
@@ -180,10 +194,11 @@ class ScenarioScreen(Screen):
                 with Horizontal(id="plan-controls"):
                     yield Select([(n, n) for n in names], value=planning.default_planner(sc), allow_blank=False,
                                  id="planner")
-                    yield Input(placeholder="pop", type="integer", id="pop", tooltip="population (blank: default)")
-                    yield Input(placeholder="iters", type="integer", id="iters",
-                                tooltip="iterations or steps (blank: default)")
-                    yield Input(value="1", placeholder="seed", type="integer", id="seed", tooltip="seed")
+                    yield IntegerInput(placeholder="pop", id="pop", what="population",
+                                       tooltip="population (blank: default)")
+                    yield IntegerInput(placeholder="iters", id="iters", what="iterations",
+                                       tooltip="iterations or steps (blank: default)")
+                    yield IntegerInput(value="1", placeholder="seed", id="seed", what="seed", tooltip="seed")
                 yield Static("p plan  x cancel  v verify  e export  n next path  ? help", id="plan-status")
                 yield ProgressBar(total=100, show_eta=False, id="plan-progress")
                 yield Sparkline([], id="convergence")
@@ -202,10 +217,39 @@ class ScenarioScreen(Screen):
                         yield Static("no mission uploaded from here", id="mission-info")
                         yield MissionTable(id="mission-table")
                     with TabPane("Edit", id="edit"):
-                        yield Static("Enter move  i insert after  Del delete; each edit is checked at once",
-                                     id="edit-status")
+                        yield Static("Enter move  i insert after  Del delete; on the map (h j k l moves its "
+                                     "cursor) Enter picks up and puts down, i inserts, Del deletes; each edit "
+                                     "is checked at once", id="edit-status")
                         yield WaypointTable(id="waypoints")
-        yield Footer()
+        # compact and without the palette key (Ctrl+P still opens it): at 80 columns every key fits
+        yield Footer(compact=True, show_command_palette=False)
+
+    @property
+    def active_bindings(self) -> dict[str, Any]:
+        """The footer shows the keys of the phase (:data:`FOOTER_GROUND` on the ground,
+        :data:`FOOTER_FLIGHT` while armed) under short names, then help, back and quit."""
+        from dataclasses import replace
+
+        from textual.binding import ActiveBinding
+
+        shown = self.FOOTER_FLIGHT if self._armed() else self.FOOTER_GROUND
+        out: dict[str, Any] = {}
+        for key, ab in super().active_bindings.items():
+            b = ab.binding
+            if b.action in self.FOOTER_GROUND or b.action in self.FOOTER_FLIGHT:
+                b = replace(b, show=b.action in shown, description=shown.get(b.action, b.description))
+            out[key] = ActiveBinding(ab.node, b, ab.enabled, ab.tooltip)
+        # the phase's keys first, in the order of the dictionary
+        order = {a: i for i, a in enumerate(shown)}
+        return dict(sorted(out.items(), key=lambda kv: order.get(kv[1].binding.action, len(order))))
+
+    def _armed(self) -> bool:
+        """Armed, as the console's state says (what the rest of the screen shows)."""
+        try:
+            t = self.telemetry()
+        except Exception:  # no app yet (the footer asks early)
+            return False
+        return bool(t is not None and t.armed)
 
     def on_mount(self) -> None:
         self.sub_title = self.scenario.name
@@ -269,11 +313,44 @@ class ScenarioScreen(Screen):
             first = fm.first_violation(self.report)
             viol = np.asarray(first[1].position) if first else None
         self.query_one(MapWidget).show(paths=paths, violation=viol)
-        self.query_one("#legend", Static).update(fm.map_legend(paths))
+        self._map_paths = paths
+        self._update_legend(force=True)
         act = self.active_result()
         self.query_one(ProfileWidget).show(path=None if act is None else np.asarray(act.path), violation=viol)
         self.query_one(CostTable).show(self.results, self.active)
         self.query_one(WaypointTable).show_path(self.scenario, None if act is None else np.asarray(act.path))
+        if self.picked is not None and self.picked[0] != self.active:
+            self._drop_pick()
+        if self.session.uploaded is None or not self.uploads:
+            self.query_one("#mission-info", Static).update(self._path_estimate_text())
+
+    def _update_legend(self, *, force: bool = False) -> None:
+        """The legend line: the trail's colours (when there is a trail) and the paths."""
+        text = fm.map_legend(self._map_paths, trail=self.query_one(MapWidget).trail_legend())
+        if force or text.plain != self._legend_plain:  # a redraw relayouts: only on change
+            self._legend_plain = text.plain
+            self.query_one("#legend", Static).update(text)
+
+    def _path_estimate_text(self) -> str:
+        """The active path's flight time and energy, as its mission would fly (before upload)."""
+        act = self.active_result()
+        if act is None:
+            return "no mission uploaded from here"
+        try:
+            est = self.path_estimate(np.asarray(act.path, dtype=float), self.missions.get(self.active or ""))
+        except Exception as e:  # an estimate must not stop a redraw
+            return f"{self.active}: no estimate ({type(e).__name__}: {e})"
+        return f"{self.active}: estimated {fm.energy_text(est)}; {fm.energy_phases(est)}"
+
+    def path_estimate(self, path: np.ndarray, mission: Any = None) -> Any:
+        """The pipeline's time and energy estimate of the mission a path becomes
+        (as the upload check builds it), or of a mission read from a file."""
+        from groundstation.pipeline import MissionCheck
+        from groundstation.pipeline.energy import mission_energy
+
+        if mission is None:
+            mission = build.build_mission(self.scenario, path, build.BuildOptions()).mission
+        return mission_energy(MissionCheck(mission=mission, scenario=self.scenario))
 
     @guarded
     def on_data_table_row_selected(self, event: DataTable.RowSelected) -> None:
@@ -302,6 +379,10 @@ class ScenarioScreen(Screen):
     def action_back(self) -> None:
         if isinstance(self.focused, Input):
             self.query_one(MapWidget).focus()
+            return
+        if self.picked is not None:
+            self.app.notify(f"waypoint {self.picked[1]} stays where it was", timeout=3)
+            self._drop_pick()
             return
         if len(self.app.screen_stack) <= 2:
             return
@@ -610,6 +691,11 @@ class ScenarioScreen(Screen):
         self.checks[label] = chk
         for note in chk.notes:
             self.app.notify(f"{label}: {note}", severity="warning", timeout=8)
+        from groundstation.pipeline.energy import mission_energy
+
+        est = self.estimates[label] = mission_energy(chk)
+        self.app.notify(f"{label}: estimated {fm.energy_text(est)}" + (f"; {fm.energy_phases(est)}" if est.phases else ""),
+                        timeout=8)
 
         async def go() -> str:
             verdict = await self.session.upload_verdict(chk)
@@ -649,15 +735,19 @@ class ScenarioScreen(Screen):
         finally:
             self._transfer = False
         self.uploads.append(up)
+        self.flight_estimate = self.estimates.get(label)
+        c = self.session.console
+        self.query_one(MapWidget).show(trail_reference=None if c is None else np.array(c.track_reference))
         mission = chk.mission
         self.app.record("log_mission", mission, scenario=self.scenario)  # type: ignore[attr-defined]
         self.item_xy = self._items_local(mission)
         self.trail.clear()
         self.flown.clear()
         self.query_one(MissionTable).show_mission(mission.items, cruise_mps=mission.cruise_speed_mps)
+        est = (fm.energy_text(self.flight_estimate) if self.flight_estimate is not None
+               else f"flight {fm.fmt_num(chk.estimate_s / 60, 3)} min")
         self.query_one("#mission-info", Static).update(
-            f"{label}: {len(mission.items)} items aboard; estimated flight "
-            f"{fm.fmt_num(chk.estimate_s / 60, 3)} min.  J jumps to the selected item (asks)")
+            f"{label}: {len(mission.items)} items aboard; estimated {est}.  J jumps to the selected item (asks)")
         rep = up.reports[-1] if up.reports else None
         extra = "".join(f", {r.count} {'fence' if r.mission_type == 1 else 'rally'} items"
                         for r in up.reports[:-1])
@@ -705,8 +795,10 @@ class ScenarioScreen(Screen):
                 else:
                     self.app.notify("not started")
 
+            est = (fm.energy_text(self.flight_estimate) if self.flight_estimate is not None
+                   else f"{verdict.estimate_s / 60:.1f} min")
             self.app.push_screen(ConfirmScreen(f"Arm and start the mission ({n} items) now? "
-                                               f"(estimated {verdict.estimate_s / 60:.1f} min)"), answer)
+                                               f"(estimated {est})"), answer)
             return ""
 
         self._vehicle_job("start", go())
@@ -845,14 +937,111 @@ class ScenarioScreen(Screen):
         self.query_one("#edit-status", Static).update(text)
         return label
 
+    # -- editing at the map's cursor -------------------------------------------------------
     def on_map_widget_cursor_moved(self, event: MapWidget.CursorMoved) -> None:
-        from missions.convert import enu_to_geodetic
+        near = ""
+        act = self.active_result()
+        m = self.query_one(MapWidget)
+        if event.cursor and act is not None:
+            i, d = self._nearest_waypoint(np.asarray(act.path, dtype=float), event.xy)
+            if d <= self._reach_m():
+                near = f"waypoint {i}"
+        if self.picked is not None:
+            near = f"moving waypoint {self.picked[1]}: Enter puts it here, Esc cancels"
+        text = fm.cursor_text(self.scenario, event.xy, near=near)
+        self.query_one("#map-info", Static).update(text, layout=False)  # one fixed line: no relayout
+        if event.cursor:  # in the map's border: shown at 80x24 too, where the info line folds
+            m.border_subtitle = text.removeprefix("cursor ")
 
+    def _reach_m(self) -> float:
+        """How near the cursor a waypoint must be to be the one edited: 3 columns."""
+        return 3.0 * self.query_one(MapWidget).cell_m()
+
+    @staticmethod
+    def _nearest_waypoint(path: np.ndarray, xy: Any) -> tuple[int, float]:
+        d = np.hypot(path[:, 0] - xy[0], path[:, 1] - xy[1])
+        i = int(np.argmin(d))
+        return i, float(d[i])
+
+    def _drop_pick(self) -> None:
+        self.picked = None
+        self.query_one(MapWidget).show(picked=None)
+
+    def _ground(self, x: float, y: float) -> float:
+        return float(np.asarray(self.scenario.terrain_height(x, y)))
+
+    @guarded
+    def on_map_widget_edit_at(self, event: MapWidget.EditAt) -> None:
+        """Move, insert or delete the active path's waypoint at the cursor; the new
+        waypoint keeps the height above ground it had (inserted: the leg's, interpolated),
+        and the edit is checked at once like a table edit (:meth:`apply_edit`)."""
+        act = self.active_result()
+        if act is None:
+            self.error(f"{event.op}: no path to edit (plan or open one first)")
+            return
+        path = np.asarray(act.path, dtype=float)
         x, y = event.xy
-        g = float(np.asarray(self.scenario.terrain_height(x, y)))
-        lat, lon, _ = (float(c) for c in enu_to_geodetic(self.scenario.home, np.array([x, y, g])))
-        self.query_one("#map-info", Static).update(
-            f"cursor {lat:.6f}, {lon:.6f}  E {x:,.0f} N {y:,.0f} m  ground {g:,.0f} m")
+        i, d = self._nearest_waypoint(path, event.xy)
+        far = d > self._reach_m()
+        where = f"E {x:,.0f} N {y:,.0f}"
+        self.action_tab("edit")
+        if event.op == "move" and self.picked is None:
+            if far:
+                self.error(f"move: no waypoint at the cursor (the nearest, {i}, is {d:,.0f} m away)")
+                return
+            self.picked = (self.active or "", i)
+            self.query_one(MapWidget).show(picked=path[i])
+            self.query_one("#edit-status", Static).update(
+                f"waypoint {i} picked up: move the cursor (h j k l), Enter puts it down, Esc cancels")
+            return
+        if event.op == "move":
+            _, i = self.picked  # type: ignore[misc]
+            self._drop_pick()
+            if i >= len(path):
+                self.error("move: the path changed; pick the waypoint up again")
+                return
+            agl = path[i, 2] - self._ground(path[i, 0], path[i, 1])
+            new = path.copy()
+            new[i] = (x, y, self._ground(x, y) + agl)
+            self.apply_edit(new, f"waypoint {i} moved to {where} ({agl:,.0f} m above ground)")
+        elif event.op == "delete":
+            if far:
+                self.error(f"delete: no waypoint at the cursor (the nearest, {i}, is {d:,.0f} m away)")
+                return
+            if len(path) <= 2:
+                self.error("delete: a path keeps at least 2 waypoints")
+                return
+            self.apply_edit(np.delete(path, i, axis=0), f"waypoint {i} deleted")
+        else:
+            from groundstation.console_state import polyline_distance
+
+            k, t = self._nearest_leg(path, np.array([x, y]))
+            a, b = path[k], path[k + 1]
+            agl_a = a[2] - self._ground(a[0], a[1])
+            agl_b = b[2] - self._ground(b[0], b[1])
+            agl = agl_a + t * (agl_b - agl_a)
+            new = np.insert(path, k + 1, (x, y, self._ground(x, y) + agl), axis=0)
+            off = float(polyline_distance(np.array([[x, y, 0.0]]), path[k:k + 2] * [1, 1, 0])[0])
+            self.apply_edit(new, f"waypoint {k + 1} inserted at {where} ({off:,.0f} m off leg {k})")
+
+    @staticmethod
+    def _nearest_leg(path: np.ndarray, xy: np.ndarray) -> tuple[int, float]:
+        """The leg (index of its first waypoint) horizontally nearest ``xy``, and where
+        along it (0..1) the nearest point is."""
+        a, ab = path[:-1, :2], np.diff(path[:, :2], axis=0)
+        t = np.clip(np.einsum("ij,ij->i", xy - a, ab) / np.maximum(np.einsum("ij,ij->i", ab, ab), 1e-12), 0, 1)
+        d = np.linalg.norm(a + t[:, None] * ab - xy, axis=1)
+        k = int(np.argmin(d))
+        return k, float(t[k])
+
+    def action_trail_mode(self) -> None:
+        m = self.query_one(MapWidget)
+        modes = fm.TRAIL_MODES
+        m.trail_mode = modes[(modes.index(m.trail_mode) + 1) % len(modes)]
+        m.refresh()
+        self._update_legend()
+        what = "height above ground" if m.trail_mode == "agl" else "tracking error (distance from the mission)"
+        self.app.notify(f"trail coloured by {what}", timeout=3)
 
     def vehicle_changed(self) -> None:
         """Telemetry arrived (called on the app's loop); drawn by the next 5 Hz refresh."""
@@ -880,9 +1069,15 @@ class ScenarioScreen(Screen):
         self.query_one(VehiclePanel).show(t, url=s.url or (s.requested_url or "built-in emulator"),
                                           connected=t is not None, total=s.mission_total)
         self._show_alarms(t.alarms if t is not None else ())
+        armed = bool(t is not None and t.armed)
+        if armed != self._footer_armed:  # the footer shows the flight keys while armed
+            self._footer_armed = armed
+            self.refresh_bindings()
         if t is None:
             return
         self.query_one(MissionTable).show_progress(t.current, t.reached)
+        if t.last_flight is not None and (not self.flights or self.flights[-1] is not t.last_flight):
+            self._flight_ended(t.last_flight)
         now = time.monotonic()
         if t.local is None or now - self._drawn_t < MAP_PERIOD_S:
             return
@@ -897,6 +1092,7 @@ class ScenarioScreen(Screen):
             target = tgt if np.all(np.isfinite(tgt[:2])) else None
         self.query_one(MapWidget).show(vehicle=local, trail=np.array(self.trail), target=target,
                                        t_s=t.flight_time_s)
+        self._update_legend()
         act = self.active_result()
         if act is not None:
             d = fm.distance_along(np.asarray(act.path), local)
@@ -906,6 +1102,19 @@ class ScenarioScreen(Screen):
                 del self.flown[:-TRAIL_MAX]
             self.query_one(ProfileWidget).show(vehicle_s=d, vehicle_z=float(local[2]),
                                                flown=np.array(self.flown) if self.flown else None)
+
+    def _flight_ended(self, flight: Any) -> None:
+        """The vehicle disarmed (or its last battery report of the flight came in): what
+        was flown against the estimate, in the Mission tab (and a notice, once a flight)."""
+        again = bool(self.flights) and self.flights[-1].armed_s == flight.armed_s
+        if again:
+            self.flights[-1] = flight
+        else:
+            self.flights.append(flight)
+        text = fm.flown_text(flight, self.flight_estimate)
+        self.query_one("#mission-info", Static).update(text)
+        if not again:
+            self.app.notify(text, title="landed", timeout=10)
 
     def _show_alarms(self, alarms: Any) -> None:
         """The alarm bar; a new alarm also rings the bell and leaves a notice."""
