@@ -247,13 +247,14 @@ class RasterTerrain:
     tolerance 1e-6, since float32 files store -3.4028234e+38 where the tag says
     -3.402823e+38) or not finite are nodata.
 
-    Memory: the raster is never copied. A query reads the four corner cells of each
-    point (``cells[i, j]`` gathers, so a memory map pages in only the cells a swarm's
+    Memory: the raster is never copied (a memory map is held as a plain read-only
+    ndarray view of its pages). A query reads the four corner cells of each point (one
+    ``np.take`` from the flat view, so a memory map pages in only the cells a swarm's
     samples touch) and allocates about a dozen float64 arrays the size of the query
     (for a swarm of 50 paths x 67 samples, 30 kB; for the exact check of 51 candidate
     paths of 11 legs x 257 samples, 17 MB), whatever the raster's size. The whole-raster
-    scans (:attr:`max_height`, :attr:`min_height`, :meth:`max_cell_steps`) run once per terrain, :data:`SCAN_ROWS`
-    rows at a time, and are cached.
+    scans (:attr:`max_height`, :attr:`min_height`, :meth:`max_cell_steps`) run once per
+    terrain, :data:`SCAN_ROWS` rows at a time, and are cached.
 
     Nodata cells and points outside the raster follow ``nodata`` / ``outside``:
     ``"obstacle"`` (default) makes them infinitely high, so any path through them
