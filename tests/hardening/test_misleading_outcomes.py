@@ -183,3 +183,106 @@ async def test_another_stations_mission_read_back_says_it_took_over():
     finally:
         await v.close()
         await emu.stop()
+
+
+# ----------------------------------------------------------------------------- state machines
+def _veh(name: str, **fields):
+    from pymavlink.dialects.v20 import common as mavlink
+
+    msg = getattr(mavlink, f"MAVLink_{name}_message")(**fields)
+    msg._header = mavlink.MAVLink_header(msg.id, srcSystem=1, srcComponent=1)
+    return msg
+
+
+def test_upload_answers_only_requests_its_own_transfer_can_cause():
+    """With a second station on the same ids, the vehicle's requests to it reach us too: a
+    request past one beyond our highest (or any but seq 0 before our first) is not ours."""
+    from pymavlink.dialects.v20 import common as mavlink
+
+    from groundstation.link.errors import MissionDeniedError
+    from groundstation.link.mission_protocol import MissionTimeouts, Upload
+
+    up = Upload(items(5), target=(1, 1), timeouts=MissionTimeouts())
+    up.start(0.0)
+    req = {"target_system": 255, "target_component": 190, "mission_type": 0}
+    assert up.on_message(_veh("mission_request_int", seq=3, **req), 0.0) == []  # theirs, mid-transfer
+    assert up.state == "count" and up.foreign == 1
+    assert [m.seq for m in up.on_message(_veh("mission_request_int", seq=0, **req), 0.0)] == [0]
+    assert up.on_message(_veh("mission_request_int", seq=2, **req), 0.0) == []  # we sent only 0
+    assert [m.seq for m in up.on_message(_veh("mission_request_int", seq=1, **req), 0.0)] == [1]
+    assert [m.seq for m in up.on_message(_veh("mission_request_int", seq=0, **req), 0.0)] == [0]  # a repeat
+    # DENIED while our items are requested refuses someone else's MISSION_COUNT
+    up.on_message(_veh("mission_ack", type=mavlink.MAV_MISSION_DENIED, **req), 0.0)
+    assert not up.done and up.foreign == 3
+    # DENIED before our first request refuses ours
+    up2 = Upload(items(5), target=(1, 1), timeouts=MissionTimeouts())
+    up2.start(0.0)
+    up2.on_message(_veh("mission_ack", type=mavlink.MAV_MISSION_DENIED, **req), 0.0)
+    assert up2.done and isinstance(up2.error, MissionDeniedError)
+
+
+def test_vehicle_cancels_when_one_seq_comes_with_two_different_items():
+    from pymavlink.dialects.v20 import ardupilotmega as mav
+
+    from missions.mavlink import item_to_message
+    from sitl.emulator.mission import MissionServer
+
+    enc, gcs = mav.MAVLink(None), (255, 190)
+    s = MissionServer()
+    old = tuple(it.with_seq(i) for i, it in enumerate(mission(2, 9.0)))
+    s._replace(int(MissionType.MISSION), old)
+    texts: list[str] = []
+    s._statustext = lambda sev, text: texts.append(text)
+    a, b = mission(3, 0.0), mission(3, 5.0)
+    s.handle(enc.mission_count_encode(1, 1, 3, 0), src=gcs, now=0.0)
+    s.handle(item_to_message(a[0], target=(1, 1)), src=gcs, now=0.0)
+    same = s.handle(item_to_message(a[0], target=(1, 1)), src=gcs, now=0.0)  # a plain repeat
+    assert [o.msg.get_type() for o in same] == ["MISSION_REQUEST_INT"] and s.uploading
+    out = s.handle(item_to_message(b[0], target=(1, 1)), src=gcs, now=0.0)  # another sender's item 0
+    assert [(o.msg.get_type(), o.msg.type) for o in out] == [("MISSION_ACK", mav.MAV_MISSION_OPERATION_CANCELLED)]
+    assert not s.uploading and s.items() == old
+    assert any("two senders for item 0" in t for t in texts)
+
+
+@pytest.mark.slow
+def test_two_uavplan_uploads_at_once_one_verified_one_refused(tmp_path):
+    """Two ``uavplan upload`` processes (same sysid/compid 255/190) to one vehicle: the
+    second starts while the first's 9,000 items flow. The first exits 0 verified by read-back,
+    the second exits 1 naming the other upload; the vehicle holds the first intact."""
+    import subprocess
+    import sys
+    import time
+
+    from groundstation.experiments.reliability import classify
+    from missions import wpl
+    from missions.mission import Mission
+    from sitl.emulator import EmulatorThread
+
+    home = (47.397742, 8.545594, 488.0)
+    # near home (the gate's launch check: the first item within 5 m of the vehicle)
+    ours, theirs = ([replace(it, x=home[0] + 1e-6 * (i % 1000), y=home[1]) for i, it in enumerate(m)]
+                    for m in (mission(9000, 0.0), mission(50, 5.0)))
+    for name, m in (("a", ours), ("b", theirs)):
+        (tmp_path / f"{name}.waypoints").write_text(wpl.dumps(Mission(home=home, items=tuple(m))))
+    cli = [sys.executable, "-c", "from groundstation.console import main; main()"]
+    with EmulatorThread(EmulatorConfig(), ["udpin:127.0.0.1:0"], rng=np.random.default_rng(0)) as emu:
+        url = f"udpout:127.0.0.1:{emu.emulator.addresses[0][1]}"
+        a = subprocess.Popen([*cli, "upload", "a.waypoints", "--connect", url, "--timeout", "30"], cwd=tmp_path,
+                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        try:
+            t_end = time.monotonic() + 120
+            while (emu.emulator.missions.upload_progress or (0, 0))[0] < 1:
+                assert time.monotonic() < t_end and a.poll() is None, f"the first upload never started: {a.communicate()}"
+                time.sleep(0.01)
+            b = subprocess.run([*cli, "upload", "b.waypoints", "--connect", url, "--timeout", "30"], cwd=tmp_path,
+                               capture_output=True, text=True, timeout=180)
+            out_a, err_a = a.communicate(timeout=300)
+        finally:
+            a.kill()
+        held = classify(emu.emulator.missions.items(), {"a": ours, "b": theirs})
+    assert a.returncode == 0 and "verified by read-back" in out_a, err_a
+    assert b.returncode == 1, b.stderr
+    last = b.stderr.strip().splitlines()[-1]
+    assert last.startswith("error: mission upload refused: the vehicle is receiving another ground station's"), last
+    assert "Traceback" not in b.stderr + err_a
+    assert held == "a"
