@@ -47,3 +47,22 @@ def test_the_switch_says_why_it_cannot_start():
     assert "not connected" in ReplanSwitch(_Session(False)).toggle()
     sw = ReplanSwitch(_Session(True))
     assert "upload" in sw.toggle() and not sw.on
+
+
+async def test_p_in_the_app_is_the_replanning_switch():
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).parent))
+    from _pilot import messages, wait_until
+
+    from groundstation.tui.app import UavplanApp
+
+    app = UavplanApp(["env3-popup"], speedup=10)
+    async with app.run_test(size=(160, 50)) as pilot:
+        scr = app.screen
+        assert ("P", "replanning on/off") in scr.flight_controls()
+        await pilot.press("P")
+        await wait_until(pilot, lambda: any("replanning" in m for m in messages(app)), what="the switch's answer")
+        assert any("replanning: not connected" in m for m in messages(app)), messages(app)
+        assert not scr.replan_switch.on

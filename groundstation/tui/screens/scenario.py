@@ -261,6 +261,7 @@ class ScenarioScreen(Screen):
         self.query_one(MapWidget).focus()
         self.set_interval(0.2, self._refresh_vehicle)
         self.refresh_vehicle_panel()
+        self.flight_controls()  # installs the replanning switch (P)
 
     def on_unmount(self) -> None:
         self._cancel.set()  # a running plan stops at its next callback instead of outliving the app
@@ -813,8 +814,11 @@ class ScenarioScreen(Screen):
 
     # -- flight commands: through the pipeline (VehicleSession.command) ---------------------
     def flight_controls(self) -> list[tuple[str, str]]:
-        """(key, what) of the in-flight commands; a replanning switch joins here."""
-        return [("H", "hold"), ("G", "resume"), ("J", "jump"), ("R", "RTL"), ("L", "land")]
+        """(key, what) of the in-flight commands; P, the replanning switch, is installed
+        here (groundstation.tui.replan_panel)."""
+        from groundstation.tui.replan_panel import install
+
+        return [("H", "hold"), ("G", "resume"), ("J", "jump"), ("R", "RTL"), ("L", "land"), *install(self)]
 
     def _flight_command(self, what: str, seq: int | None = None, *, ask: str = "") -> None:
         if not self.session.connected:
