@@ -127,6 +127,10 @@ def install(screen: Any) -> list[tuple[str, str]]:
     is notified and drawn on its map. Returns the flight-controls row."""
     if getattr(screen, "replan_switch", None) is None:
         def shown(record: Any) -> None:
+            mon, console = screen.replan_switch.monitor, getattr(screen.session, "console", None)
+            if record.outcome in ("replanned", "resumed") and mon is not None and console is not None:
+                with contextlib.suppress(Exception):  # the Mission tab shows what the vehicle flies now
+                    console.set_mission(mon.route.mission)
             screen.app.notify(record.line(), severity="information" if record.outcome in ("replanned", "resumed")
                               else "warning", timeout=6)
             _draw(screen, map_overlay(record))
