@@ -635,7 +635,7 @@ class FleetSession:
             raise Refused(verdict)
         for sid in self.sysids:  # every vehicle's gate before the first is armed
             v = await self.start_verdict(sid)
-            if not (v.ok or (force and v.allowed)):
+            if not v.ok and (not force or v.final):  # an override lifts a vehicle's own risk only
                 raise Refused(v)
         loop = asyncio.get_running_loop()
         t0 = loop.time()

@@ -269,7 +269,9 @@ class FleetScreen(Screen):
                       f"(the last {last * scale:.1f} s from now)?",
                       lambda: self._job("start", self._start()), refused="not started")
 
-    async def _start(self) -> str:
+    async def _start(self, *, force: bool = False) -> str:
+        """Start all; a vehicle's own refusal asks for an override (``y``), the fleet's
+        separation and timing are final."""
         def launched(sysid: int, msg: str, failed: bool) -> None:
             self.launches.append(msg)
             if failed:
@@ -277,9 +279,20 @@ class FleetScreen(Screen):
             else:
                 self.app.notify(msg, timeout=3)
 
-        lines = await self.session.start(on_launch=launched)
+        try:
+            lines = await self.session.start(force=force, on_launch=launched)
+        except Refused as e:
+            if force or e.verdict.final:
+                raise
+            v = e.verdict
+            why = "\n".join(f"- {r}" for r in v.reasons)
+            self.error(v.refusal())
+            self._confirm(f"{v.refusal()}\n\n{why}\n\nArm and start every vehicle anyway?",
+                          lambda: self._job("start", self._start(force=True)), danger=True, refused="not started")
+            return ""
         self._status("; ".join(lines))
-        return f"starting {len(lines)} vehicles at their launch times"
+        forced = " (forced)" if force else ""
+        return f"starting {len(lines)} vehicles at their launch times{forced}"
 
     # -- the selected vehicle ---------------------------------------------------------------
     def action_select(self, step: int) -> None:
