@@ -251,6 +251,8 @@ def bench_replan_cmd(
     seed: Annotated[int, typer.Option("--seed")] = 0,
     speedup: Annotated[float, typer.Option("--speedup", min=0.01, max=50, help="emulator speed-up")] = 4.0,
     baseline: Annotated[bool, typer.Option("--baseline/--no-baseline", help="also fly without replanning")] = True,
+    replan: Annotated[bool, typer.Option("--replan/--no-replan", help="fly with replanning (--no-replan: the "
+                                         "baseline row only, e.g. at another speed-up)")] = True,
     executor: Annotated[str, typer.Option("--executor", help="serial | local (flights at once: --workers)")] = "serial",
     workers: Annotated[int | None, typer.Option("--workers", min=1, help="flights at once with --executor local")] = None,
     runs_file: Annotated[Path | None, typer.Option("--runs-file", help="journal of finished flights (JSON lines); "
@@ -272,7 +274,7 @@ def bench_replan_cmd(
         runs_file = Path(f"{json}.runs.jsonl")
     with experiment_errors():
         settings = ReplanBenchSettings(scenarios=names(scenarios, "--scenarios"), trials=trials, seed=seed,
-                                       speedup=speedup, baseline=baseline)
+                                       speedup=speedup, baseline=baseline, replanning=replan)
         check_bench_outputs(None, json)
         report = run_replan_bench(settings, on_trial=show, executor=executor, workers=workers, runs_file=runs_file,
                                   resume=resume)

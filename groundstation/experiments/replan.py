@@ -49,6 +49,7 @@ class ReplanBenchSettings:
     seed: int = 0
     speedup: float = 4.0
     baseline: bool = True
+    replanning: bool = True
     horizon_s: float = 20.0
     margin_m: float = 3.0
 
@@ -61,6 +62,8 @@ class ReplanBenchSettings:
     def __post_init__(self) -> None:
         if self.trials < 1:
             raise ExperimentInputError("--trials must be >= 1")
+        if not (self.replanning or self.baseline):
+            raise ExperimentInputError("--no-replan with --no-baseline leaves nothing to fly")
         if not (math.isfinite(self.speedup) and 0 < self.speedup <= 50):
             raise ExperimentInputError("--speedup must be in (0, 50]")
 
@@ -123,16 +126,17 @@ async def fly_trial(sc: Scenario, *, replanning: bool, speedup: float, rng: np.r
     t0 = time.monotonic()
     try:
         v = await Vehicle.connect(f"udpout:127.0.0.1:{emu.addresses[0][1]}", timeout_s=30)
+        recs: list[Any] = []  # kept when the flight ends in an error too
         try:
             if replanning:
                 params = ReplanParams(horizon_s=horizon_s, margin_m=margin_m)
-                rep, mon = await fly_replanning(v, chk, params=params, rng=fly_rng, timeout_s=timeout)
-                recs = mon.records
+                rep, _ = await fly_replanning(v, chk, params=params, rng=fly_rng, timeout_s=timeout,
+                                              on_record=recs.append)
             else:
-                rep, recs = await ops.fly(v, chk, timeout_s=timeout), []
+                rep = await ops.fly(v, chk, timeout_s=timeout)
             row["outcome"] = rep.outcome
         except Exception as err:  # a failed flight is a row, not the end of the benchmark
-            row["outcome"], recs = f"error: {err}", []
+            row["outcome"] = f"error: {err}"
         finally:
             await v.close()
     finally:
@@ -248,7 +252,7 @@ def run_replan_task(task: ReplanTask) -> dict[str, Any]:
 
 
 def replan_tasks(settings: ReplanBenchSettings) -> list[ReplanTask]:
-    modes = (True, False) if settings.baseline else (True,)
+    modes = tuple(m for m, on in ((True, settings.replanning), (False, settings.baseline)) if on)
     return [ReplanTask(key=f"{name}/{'replan' if r else 'baseline'}/{i}", scenario=name, index=k, trial=i,
                        replanning=r, seed=settings.seed, speedup=settings.speedup, horizon_s=settings.horizon_s,
                        margin_m=settings.margin_m)

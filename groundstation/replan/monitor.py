@@ -87,6 +87,15 @@ class _NoClearLeg(Exception):
     pass
 
 
+@dataclass(frozen=True)
+class _NoOutcome:
+    plan_s: float = 0.0
+    gate_s: float = 0.0
+
+
+_NO_OUTCOME = _NoOutcome()
+
+
 class ReplanMonitor:
     """Replanning for one flight of ``mission`` over ``scenario`` (its static part only)."""
 
@@ -107,6 +116,8 @@ class ReplanMonitor:
         self._last_try_wall = -float("inf")
         self._hold_cause: Conflict | None = None
         self._uploading = False
+        self._committing = False  # the new route's start is being sent (no brake now)
+        self._brakes = 0  # holds ordered because a replan was not accepted in time
         self._arrived: dict[tuple[int, int], float] = {}  # (route, seq) -> vehicle time at a hold point
         #: item counts the vehicle may report for a while after an upload (MISSION_CURRENT
         #: comes at 1 Hz: the old count can follow the new mission's acceptance)
@@ -188,6 +199,36 @@ class ReplanMonitor:
                       *, resume: bool) -> None:
         detect = time.monotonic()
         self._last_try_wall = detect
+        watch = None
+        if c is not None and not resume and not self.holding:
+            # a replan still running (or uploading) hold_before_s before the conflict
+            # stops the vehicle first: a slow or starved ground station must not fly on
+            due = detect + max(c.tau_s - self.params.hold_before_s, 0.0) / self.knowledge.rate
+            watch = asyncio.ensure_future(self._brake_at(due, c, remaining))
+        self._committing = False
+        try:
+            await self._replan_body(pos, now_sim, remaining, c, resume=resume, detect=detect)
+        finally:
+            if watch is not None:
+                watch.cancel()
+
+    async def _brake_at(self, due: float, c: Conflict, remaining: FloatArray) -> None:
+        await asyncio.sleep(max(due - time.monotonic(), 0.0))
+        if self._committing or self.holding:
+            return
+        with contextlib.suppress(LinkError):
+            await self.vehicle.action.hold()
+        if self._committing:  # the new route's start was sent meanwhile: it wins
+            return
+        self.holding, self._hold_cause = True, c
+        nan = float("nan")
+        self._brakes += 1
+        self._record("hold", c.describe(), f"no new route accepted {self.params.hold_before_s:g} s before the "
+                     "conflict: holding while it is computed", "", c.reveal_wall_s, c.reveal_sim_s, due, nan, nan,
+                     _NO_OUTCOME, 0.0, remaining, None, c)
+
+    async def _replan_body(self, pos: FloatArray, now_sim: float, remaining: FloatArray, c: Conflict | None,
+                           *, resume: bool, detect: float) -> None:
         lead_s = 0.0 if resume else max(self.params.lead_s, self._latency_s * self.knowledge.rate * 1.5)
         out = await asyncio.to_thread(
             replan, self.static, self.knowledge, now_sim=now_sim, vehicle_pos=pos, remaining=remaining,
@@ -217,6 +258,7 @@ class ReplanMonitor:
             first = self._first_clear_item(out.first_seq)
             if first is None:
                 raise _NoClearLeg("no clear leg from where the vehicle is now to the new route")
+            self._committing = True
             await self.vehicle.action.start_mission(first, len(items) - 1)
         except (LinkError, _NoClearLeg) as e:
             if not self.holding:

@@ -81,6 +81,10 @@ class ReplanParams:
         Wall seconds a replan may spend on new candidates (planner and gate) before it
         gives up and the vehicle holds: 1.5 s (the target is a second from report to
         acceptance; a candidate begun within the budget is finished).
+    hold_before_s
+        A replan not accepted this long (vehicle seconds) before its conflict holds
+        the vehicle while it goes on: 3 s, braking from cruise (5 m/s at 3 m/s^2: 1.7 s,
+        4.2 m) plus a second for the command's round trip.
     replan_interval_s
         Shortest time between two replans (vehicle seconds): 1 s.
     retry_s
@@ -108,6 +112,7 @@ class ReplanParams:
     fpapf_step_m: float = 3.0
     clearance_m: float = 3.0
     plan_budget_s: float = 1.5
+    hold_before_s: float = 3.0
     replan_interval_s: float = 1.0
     retry_s: float = 0.5
     track_timeout_s: float = 5.0
@@ -115,7 +120,7 @@ class ReplanParams:
 
     def __post_init__(self) -> None:
         for name in ("horizon_s", "traffic_radius_m", "lead_s", "expected_latency_s", "spacing_m",
-                     "plan_budget_s", "replan_interval_s", "retry_s", "track_timeout_s"):
+                     "plan_budget_s", "hold_before_s", "replan_interval_s", "retry_s", "track_timeout_s"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0):
                 raise ValueError(f"{name} must be a positive number, got {v}")
