@@ -72,6 +72,23 @@ class EmulatorStatus:
                 f"rx {self.received} rej {self.rejected}")
 
 
+def _last_point(height: Any) -> Any:
+    """``height(x, y)`` remembering its last scalar point: one simulation step asks the
+    ground under the same position several times (ground, height, on-ground), and a
+    terrain of peaks costs about 0.1 ms a point. Same answers, fewer evaluations."""
+    last: list[Any] = [None, None]
+
+    def ground(x: Any, y: Any) -> Any:
+        if np.ndim(x) or np.ndim(y):
+            return height(x, y)
+        key = (float(x), float(y))
+        if key != last[0]:
+            last[0], last[1] = key, height(x, y)
+        return last[1]
+
+    return ground
+
+
 class SimLoop:
     """The lifecycle an :class:`Emulator` and a fleet of them share.
 
@@ -185,7 +202,8 @@ class Emulator(SimLoop):
                                       item_retries=cfg.item_retries, max_items=cfg.max_items,
                                       reject_item=cfg.reject_item, on_statustext=self._queue_text,
                                       home_item=self._home_item if cfg.autopilot == "ardupilot" else None)
-        terrain = scenario.terrain_height if scenario is not None and scenario.terrain else None
+        terrain = (_last_point(scenario.terrain_height) if scenario is not None and scenario.terrain
+                   else None)
         self.vehicle = Vehicle(cfg, self.missions, model=model, terrain_height=terrain)
         #: the scenario's truth: moving obstacles, timed zones, collisions (issue 21)
         self.world = World(scenario, self.vehicle.datum, world) if scenario is not None else None
