@@ -142,7 +142,7 @@ class FlightRecord:
     ``used_pct`` is the fall of the remaining charge (whole percent on MAVLink).
     """
 
-    armed_s: float  # vehicle clock, arming to disarming
+    armed_s: float  # vehicle clock, arming to disarming (each half way between two heartbeats)
     in_air_s: float
     energy_wh: float
     used_pct: float
@@ -186,6 +186,8 @@ class _Raw:
     consumed_mah: float = math.nan  # BATTERY_STATUS current_consumed (mAh)
     at_arm: tuple[float, float, float] = (math.nan, math.nan, math.nan)  # pct, hJ, mAh when it armed
     at_arm_air: float = 0.0  # time in air before this flight
+    pre_arm: tuple[float, float, float] = (math.nan, math.nan, math.nan)  # at_arm's, at the last disarmed heartbeat
+    hb_boot_s: float = math.nan  # vehicle clock at the last heartbeat
     post_flight: bool = False  # disarmed, the flight's final battery report not in yet
     last_flight: FlightRecord | None = None
     battery_samples: deque[tuple[float, float]] = field(default_factory=lambda: deque(maxlen=600))
@@ -276,16 +278,27 @@ class ConsoleState:
         if m.type == mavlink.MAV_TYPE_GCS:
             return
         armed = bool(m.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
+        # the vehicle armed (disarmed) between the last heartbeat and this one: half way on its
+        # clock, so the flight's length is not off by a heartbeat period (an emulator's
+        # speed-up stretches the period: 20 s of vehicle time at 20x)
+        prev, r.hb_boot_s = r.hb_boot_s, r.boot_s
+        between = (prev + r.boot_s) / 2 if math.isfinite(prev) and prev <= r.boot_s else r.boot_s
+        now_batt = (r.battery_pct, r.energy_hj, r.consumed_mah)
         if armed and not r.armed:
-            r.armed_boot_s = r.boot_s
+            r.armed_boot_s = between
             r.battery_samples.clear()
             self._dismissed.clear()
-            r.at_arm = (r.battery_pct, r.energy_hj, r.consumed_mah)
+            # the battery as of the last heartbeat that said disarmed: a report since may count
+            # the first seconds of the flight already
+            r.at_arm = r.pre_arm if any(math.isfinite(v) for v in r.pre_arm) else now_batt
             r.at_arm_air = self._in_air_s()
             r.post_flight = False
         elif r.armed and not armed:
             r.post_flight = True
-            r.last_flight = self._flight_record(armed_s=self.flight_time_s())
+            armed_s = between - r.armed_boot_s if math.isfinite(r.armed_boot_s) else self.flight_time_s()
+            r.last_flight = self._flight_record(armed_s=max(armed_s, 0.0))
+        if not armed:
+            r.pre_arm = now_batt
         r.armed = armed
         r.mode = mode_name(m.autopilot, m.custom_mode)
         r.system_status = int(m.system_status)

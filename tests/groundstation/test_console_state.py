@@ -204,3 +204,81 @@ def test_limits_are_checked_and_durations_formatted():
     with pytest.raises(ValueError, match="link_timeout_s"):
         AlarmLimits(link_timeout_s=0)
     assert (fmt_duration(75), fmt_duration(3725), fmt_duration(math.nan)) == ("1:15", "1:02:05", "-")
+
+
+def battery_status(pct: int, *, hj: int = -1, mah: int = -1, cell_mv: int = 3900):
+    return ENC.battery_status_encode(0, mavlink.MAV_BATTERY_FUNCTION_ALL, mavlink.MAV_BATTERY_TYPE_LIPO, 2500,
+                                     [cell_mv] * 4 + [65535] * 6, 1500, mah, hj, pct)
+
+
+def test_energy_of_a_flight_from_battery_status_arming_to_the_first_report_after_disarming():
+    sc = opening.load_scenario("env3")
+    st = ConsoleState(sc)
+    p = np.array([10.0, 10.0, 0.0])
+
+    def second(boot_s: int, armed: bool, *extra) -> None:  # the 1 Hz stream: position, heartbeat, ...
+        for m in (position(sc, p, boot_s * 1000), heartbeat(armed=armed), *extra):
+            st.feed(m, now=float(boot_s))
+
+    second(1, False, battery_status(100, hj=20, mah=10))
+    second(2, False)
+    assert math.isnan(st.snapshot(now=2.1).energy_used_wh)  # nothing flown yet
+    # armed between the heartbeats at 2 s and 3 s: a report in between already counts a little
+    st.feed(battery_status(100, hj=21, mah=10), now=2.8)
+    second(3, True)
+    st.feed(battery_status(97, hj=20 + 720, mah=10 + 270), now=3.5)  # 72,000 J = 20 Wh since arming
+    s = st.snapshot(now=3.6)
+    assert s.energy_used_wh == pytest.approx(20.0) and s.battery_used_pct == 3 and s.last_flight is None
+    for k in range(4, 62):
+        second(k, True)
+    second(62, False)
+    lf = st.snapshot(now=62.1).last_flight
+    # half way between the heartbeats that told: armed at 2.5 s, disarmed at 61.5 s
+    assert lf is not None and lf.armed_s == pytest.approx(59.0) and lf.energy_wh == pytest.approx(20.0)
+    # the first report after disarming still counts (the one before was up to a period old) ...
+    st.feed(battery_status(96, hj=20 + 756, mah=10 + 283), now=62.5)
+    lf = st.snapshot(now=62.6).last_flight
+    assert lf.energy_wh == pytest.approx(21.0) and lf.used_pct == 4 and lf.armed_s == pytest.approx(59.0)
+    # ... later ones (idle on the ground) do not
+    st.feed(battery_status(95, hj=20 + 900, mah=10 + 300), now=63.5)
+    assert st.snapshot(now=63.6).last_flight.energy_wh == pytest.approx(21.0)
+    # a new flight starts from zero; the last one is not shown while armed
+    second(64, False)
+    second(65, True)
+    s = st.snapshot(now=65.1)
+    assert s.energy_used_wh == pytest.approx(0.0) and s.last_flight is None
+
+
+def test_energy_from_the_charge_drawn_when_the_vehicle_reports_no_energy():
+    sc = opening.load_scenario("env3")
+    st = ConsoleState(sc)
+    st.feed(heartbeat(armed=False), now=0.0)
+    st.feed(battery_status(100, mah=0, cell_mv=3700), now=0.0)
+    st.feed(heartbeat(armed=True), now=1.0)
+    st.feed(battery_status(90, mah=500, cell_mv=3700), now=2.0)
+    assert st.snapshot(now=2.1).energy_used_wh == pytest.approx(0.5 * 14.8)  # 500 mAh at 4 x 3.7 V
+    st2 = ConsoleState(sc)  # neither energy nor charge (SYS_STATUS only): unknown, the % still known
+    for m, t in ((heartbeat(armed=False), 0.0), (battery(100), 0.0), (heartbeat(armed=True), 1.0), (battery(93), 2.0)):
+        st2.feed(m, now=t)
+    s = st2.snapshot(now=2.1)
+    assert math.isnan(s.energy_used_wh) and s.battery_used_pct == 7
+
+
+def test_tracking_error_is_the_distance_from_the_mission_polyline():
+    from groundstation.console_state import polyline_distance
+
+    line = np.array([[0.0, 0.0, 0.0], [10.0, 0.0, 0.0], [10.0, 10.0, 0.0]])
+    pts = np.array([[5.0, 3.0, 0.0], [12.0, 5.0, 4.0], [-3.0, -4.0, 0.0], [10.0, 10.0, 0.0]])
+    assert polyline_distance(pts, line) == pytest.approx([3.0, math.hypot(2, 4), 5.0, 0.0])
+    assert np.isnan(polyline_distance(pts, np.zeros((0, 3)))).all()
+    assert polyline_distance(pts[:1], line[:1]) == pytest.approx([math.hypot(5, 3)])
+    sc = opening.load_scenario("env3")
+    path = np.array([[10.0, 10.0, 10.0], [100.0, 40.0, 15.0], [190.0, 190.0, 15.0]])
+    mission = build.build_mission(sc, path, build.BuildOptions()).mission
+    st = flying(sc, [55.0, 25.0 + 4.0, 12.5])
+    st.set_mission(mission)
+    ref = st.track_reference
+    assert ref[0, 2] == pytest.approx(float(sc.terrain_height(10.0, 10.0)), abs=0.05)  # from the launch point
+    s = st.snapshot(now=0.2)
+    assert s.tracking_error_m == pytest.approx(float(polyline_distance([s.local], ref)[0]))
+    assert 2.0 < s.tracking_error_m < 4.5  # 4 m north of the first leg, which runs 18 deg north of east

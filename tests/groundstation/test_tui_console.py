@@ -243,3 +243,43 @@ async def test_keys_help_ctrl_c_and_esc_ask_before_losing_work():
         await wait_until(pilot, lambda: isinstance(app.screen, StartScreen), what="back on the start screen")
         await pilot.press("q")  # nothing to lose any more: q quits at once
         await wait_until(pilot, lambda: not app.is_running, what="quit")
+
+
+async def test_env3_energy_estimate_shown_before_upload_and_against_the_flown_energy():
+    """The whole env3 mission at 20x: the estimate (time and energy) before the upload and
+    in the start question; after landing the flown energy (BATTERY_STATUS) against it."""
+    app = UavplanApp(["env3"], speedup=20)
+    async with app.run_test(size=SIZE) as pilot:
+        scr = app.screen
+        await pilot.press("p")
+        await wait_until(pilot, lambda: scr.results and scr.planning is None, what="plan")
+        (label, _), = scr.results.items()
+        assert "Wh" in str(scr.query_one("#mission-info").render())  # the active path's, before any check
+        scr.query_one("#controllers").value = "pid"  # one controller's verdict is enough for the upload
+        await pilot.press("v")
+        await wait_until(pilot, lambda: scr.report_of == label, what="verified")
+        await pilot.press("c")
+        await wait_until(pilot, lambda: app.session.connected and app.session.console is not None, what="connect")
+        await pilot.press("u")
+        await wait_until(pilot, lambda: bool(scr.uploads), timeout_s=90, what=lambda: f"upload ({errors(app)})")
+        est = scr.estimates[label]
+        assert scr.flight_estimate is est and est.time_s == pytest.approx(scr.checks[label].estimate_s)
+        shown = [i for i, s in enumerate(messages(app)) if s.startswith(f"{label}: estimated") and "Wh" in s]
+        uploaded = [i for i, s in enumerate(messages(app)) if s.startswith("uploaded")]
+        assert shown and uploaded and shown[0] < uploaded[0]  # said before the upload was done
+        await pilot.press("s")
+        await wait_until(pilot, lambda: "Arm and start" in dialog(app), what="arm question")
+        assert f"{fm.fmt_num(est.energy_wh, 3)} Wh" in dialog(app)
+        await pilot.press("y")
+        await wait_until(pilot, lambda: app.session.armed, what="armed")
+        console = app.session.console
+        await wait_until(pilot, lambda: scr.flights and not console.raw.post_flight, timeout_s=90,
+                         what=lambda: f"landed and the last battery report ({scr.flights}, {messages(app)[-3:]})")
+        flown = scr.flights[-1]
+        ratio = est.energy_wh / flown.energy_wh
+        print(f"env3: estimate {est.time_s:.1f} s {est.energy_wh:.2f} Wh; flown {flown.armed_s:.1f} s armed "
+              f"{flown.energy_wh:.2f} Wh; energy estimate/flown {ratio:.3f}")
+        assert 0.9 <= ratio <= 1.1, (est, flown)
+        info = str(scr.query_one("#mission-info").render())
+        assert "estimate/flown" in info and f"energy {ratio:.2f}" in info
+        assert any(s.startswith("flown") for s in messages(app))

@@ -287,3 +287,73 @@ def test_telemetry_lines_and_mission_marks():
     bar = fm.alarm_text([Alarm(key="link", text="LINK LOST: no message for 2.1 s")]).plain
     assert "LINK LOST" in bar and "a: acknowledge" in bar
     assert fm.alarm_text([]).plain == ""
+
+
+def test_trail_bins_colours_and_legend():
+    # AGL: five round steps covering what was flown, never narrower than the terrain alarm (5 m)
+    assert fm.trail_bins([3.0, 12.0, 16.0], "agl")[0] == (0.0, 5.0, 10.0, 15.0, 20.0)
+    assert fm.trail_bins([0.0, 480.0], "agl")[0] == (0.0, 100.0, 200.0, 300.0, 400.0)
+    assert fm.trail_bins([], "agl")[0] == (0.0, 5.0, 10.0, 15.0, 20.0)
+    agl = fm.trail_colours([0.5, 7.0, 19.0, np.nan], "agl")
+    assert agl[:3] == [fm.AGL_COLOURS[0], fm.AGL_COLOURS[1], fm.AGL_COLOURS[3]] and agl[3] == "grey50"
+    err = fm.trail_colours([0.2, 1.5, 3.0, 30.0], "error")  # fixed bins around the 2 m acceptance radius
+    assert err == [fm.ERROR_COLOURS[0], fm.ERROR_COLOURS[1], fm.ERROR_COLOURS[2], fm.ERROR_COLOURS[4]]
+    leg = fm.trail_legend("error", [0.2])
+    assert leg.plain == "∘ track err m ■<1 ■1 ■2 ■4 ■8+ (b)"
+    assert any(str(s.style) == fm.ERROR_COLOURS[4] for s in leg.spans)
+    with pytest.raises(ValueError, match="trail mode"):
+        fm.trail_values(small_scenario(), [[0.0, 0.0, 0.0]], "speed")
+
+
+def test_trail_values_are_agl_and_distance_from_the_mission():
+    sc = load_scenario("map1")
+    trail = np.array([[400.0, 300.0, 350.0], [420.0, 310.0, 360.0]])
+    ground = np.asarray(sc.terrain_height(trail[:, 0], trail[:, 1]))
+    assert fm.trail_values(sc, trail, "agl") == pytest.approx(trail[:, 2] - ground)
+    ref = np.array([[400.0, 290.0, 350.0], [500.0, 290.0, 350.0]])
+    assert fm.trail_values(sc, trail, "error", ref) == pytest.approx([10.0, np.hypot(20.0, 10.0)])
+    assert np.isnan(fm.trail_values(sc, trail, "error")).all()  # no mission: unknown
+
+
+def test_map_draws_the_trail_in_its_colours_and_the_picked_waypoint():
+    sc = small_scenario(obstacles=())
+    trail = np.array([[10.0, 10.0, 10.0], [30.0, 10.0, 10.0], [60.0, 10.0, 10.0]])
+    text = fm.render_map(sc, [], 40, 20, trail=trail, trail_colours=["red1", "red1", "green3"],
+                         picked=(80.0, 80.0, 10.0))
+    v = fm.fit_view(sc, 40, 20)
+    lines = text.plain.split("\n")
+
+    def style_at(p) -> str:
+        r, c = cell_of(v, 40, 20, p)
+        off = sum(len(line) + 1 for line in lines[:r]) + c
+        assert lines[r][c] == "∘"
+        return next(str(s.style) for s in text.spans if s.start <= off < s.end)
+
+    # each leg in the colour of the point it starts at
+    assert style_at((20.0, 10.0)).startswith("red1") and style_at((45.0, 10.0)).startswith("red1")
+    assert style_at((60.0, 10.0)).startswith("green3") and "◆" in text.plain
+    plain = fm.render_map(sc, [], 40, 20, trail=trail)  # no colours: white as before
+    assert any(str(s.style).startswith("white") for s in plain.spans)
+
+
+def test_cursor_readout_energy_and_flown_texts():
+    from groundstation.console_state import FlightRecord
+    from groundstation.pipeline.energy import EnergyEstimate
+    from missions.convert import enu_to_geodetic
+
+    sc = load_scenario("map1")
+    text = fm.cursor_text(sc, (400.0, 300.0), near="waypoint 2")
+    g = float(sc.terrain_height(400.0, 300.0))
+    lat, lon, _ = enu_to_geodetic(sc.home, np.array([400.0, 300.0, g]))
+    assert text == f"cursor {float(lat):.6f}, {float(lon):.6f}  E 400 N 300 m  ground {g:,.0f} m  waypoint 2"
+    est = EnergyEstimate(time_s=64.7, energy_wh=3.99, battery_pct=5.39,
+                         phases={"takeoff": (3.3, 0.2), "climb": (0.0, 0.0), "cruise": (51.4, 3.2),
+                                 "landing": (10.0, 0.6)})
+    assert fm.energy_text(est) == "1.08 min, 3.99 Wh (5.4% battery)"
+    assert fm.energy_phases(est) == "takeoff 0:03, climb 0:00, cruise 0:51, landing 0:10"
+    flown = FlightRecord(armed_s=67.8, in_air_s=66.0, energy_wh=4.18, used_pct=6.0)
+    assert fm.flown_text(flown, est) == ("flown 1:08 armed, 4.18 Wh (6% battery); estimated 1:05, 3.99 Wh: "
+                                         "estimate/flown time 0.95, energy 0.95")
+    no_energy = FlightRecord(armed_s=67.8, in_air_s=66.0, energy_wh=float("nan"), used_pct=6.0)
+    assert fm.flown_text(no_energy, est).endswith("energy 0.90")  # from the battery's percent instead
+    assert fm.energy_text(None) == "no estimate" and fm.energy_phases(None) == ""
