@@ -368,3 +368,50 @@ def test_local_repair_goes_beside_a_zone_and_a_crossing_track():
     for cand in got:
         samples = timed_samples(cand, LIM, spacing_m=1.0, horizon_s=np.inf)
         assert first_conflict(*samples, 0.0, kn, p) is None
+
+
+def test_the_ground_station_learns_a_popup_zone_only_after_the_emulator_publishes_it():
+    """Over the link (fast): a zone 1 s after arming; what the monitor's knowledge folds
+    from the datagrams is first received after the world's first publication, and
+    nothing is known before it."""
+    from groundstation.link import Vehicle
+    from groundstation.pipeline import vehicle as ops
+    from sitl.emulator import Emulator
+
+    base = load_scenario("env3")
+    zone = TimedZone(kind="cylinder", center=(100.0, 40.0, 0.0), radius=5.0, height=30.0, appear_s=1.0)
+    sc = dataclasses.replace(base, timed_zones=(zone,))
+
+    async def go():
+        emu = Emulator(ops.emulator_config(sc, None, speedup=10.0), ["udpin:127.0.0.1:0"], scenario=sc)
+        await emu.start()
+        try:
+            v = await Vehicle.connect(f"udpout:127.0.0.1:{emu.addresses[0][1]}", timeout_s=30)
+            try:
+                kn = Knowledge(home=sc.home)
+                seen_before_arming = []
+                with v.conn.handler(lambda m: kn.update(m, time.monotonic())):
+                    t_end = time.monotonic() + 30.0
+                    while v.telemetry.status.position is None:  # the link is up and reporting
+                        assert time.monotonic() < t_end, "no position from the emulator"
+                        await asyncio.sleep(0.02)
+                    seen_before_arming = list(kn.learned) + list(emu.world.log)
+                    await v.action.arm()
+                    t_end = time.monotonic() + 30.0
+                    while not kn.zones:
+                        assert time.monotonic() < t_end, f"no zone learned; published {emu.world.log}"
+                        await asyncio.sleep(0.02)
+                return seen_before_arming, kn, list(emu.world.log)
+            finally:
+                await v.close()
+        finally:
+            await emu.stop()
+
+    import time
+
+    before, kn, log = asyncio.run(go())
+    assert before == []  # the world's clock starts at arming: nothing appeared, nothing was learned
+    pub = next(p for p in log if p.what == "zone on")
+    got = next(x for x in kn.learned if x.what == "zone on")
+    assert got.ident == pub.ident == 1 and got.wall_s >= pub.wall_s and pub.world_s >= 1.0
+    assert np.hypot(kn.zones[1].zone.center[0] - 100.0, kn.zones[1].zone.center[1] - 40.0) < 0.5
