@@ -760,6 +760,15 @@ def cursor_text(scenario: Scenario, xy: ArrayLike, *, near: str = "") -> str:
     return text + (f"  {near}" if near else "")
 
 
+def cursor_short(scenario: Scenario, xy: ArrayLike) -> str:
+    """The cursor's readout for the map's border (fits 80 columns): ``47.39783,8.54573 E100 N40``."""
+    from missions.convert import enu_to_geodetic
+
+    x, y = (float(c) for c in np.asarray(xy, dtype=float)[:2])
+    lat, lon, _ = (float(c) for c in enu_to_geodetic(scenario.home, np.array([x, y, 0.0])))
+    return f"{lat:.5f},{lon:.5f} E{x:.0f} N{y:.0f}"
+
+
 def energy_text(est: Any) -> str:
     """``1.13 min, 4.17 Wh (5.6% battery)`` of a
     :class:`groundstation.pipeline.energy.EnergyEstimate`."""
@@ -812,7 +821,7 @@ def symbol_legend(scenario: Scenario) -> str:
 def help_rows(bindings: Iterable[tuple[str, str]]) -> list[tuple[str, str]]:
     """(key, description) rows with readable key names, in the given order, without repeats."""
     names = {"question_mark": "?", "escape": "Esc", "enter": "Enter", "plus": "+", "minus": "-",
-             "ctrl+c": "Ctrl+C", "ctrl+q": "Ctrl+Q", "delete": "Del", "insert": "Ins",
+             "ctrl+c": "Ctrl+C", "ctrl+q": "Ctrl+Q", "delete": "Del", "insert": "Ins", "backspace": "Backspace",
              "equals_sign": "=", "left_square_bracket": "[", "right_square_bracket": "]"}
     seen: set[str] = set()
     out = []
@@ -845,7 +854,7 @@ def progress_text(done: int, total: int, best: float, label: str = "iteration") 
 
 
 __all__ = [
-    "AGL_COLOURS", "ERROR_COLOURS", "ERROR_EDGES_M", "TRAIL_MODES", "cursor_text", "energy_phases", "energy_text",
+    "AGL_COLOURS", "ERROR_COLOURS", "ERROR_EDGES_M", "TRAIL_MODES", "cursor_short", "cursor_text", "energy_phases", "energy_text",
     "flown_text", "trail_bins", "trail_colours", "trail_legend", "trail_values",
     "COMMAND_NAMES", "MISSION_COLUMNS", "WAYPOINT_COLUMNS", "alarm_text", "mission_mark", "mission_rows",
     "scale_bar_cells", "symbol_legend", "telemetry_lines", "waypoint_rows",

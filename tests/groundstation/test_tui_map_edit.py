@@ -61,7 +61,7 @@ async def test_cursor_moves_a_waypoint_into_an_obstacle_and_the_pipeline_flags_i
         lat, lon, _ = enu_to_geodetic(sc.home, np.array([x, y, 0.0]))
         info = str(scr.query_one("#map-info").render())
         assert f"{float(lat):.6f}, {float(lon):.6f}" in info and f"E {x:,.0f} N {y:,.0f}" in info
-        assert "waypoint 1" in info and f"E {x:,.0f}" in m.border_subtitle
+        assert "waypoint 1" in info and m.border_subtitle == f"{float(lat):.5f},{float(lon):.5f} E{x:.0f} N{y:.0f}"
 
         # pick waypoint 1 up, walk it into the first cylinder, put it down: flagged at once
         await pilot.press("enter")

@@ -955,7 +955,7 @@ class ScenarioScreen(Screen):
         text = fm.cursor_text(self.scenario, event.xy, near=near)
         self.query_one("#map-info", Static).update(text, layout=False)  # one fixed line: no relayout
         if event.cursor:  # in the map's border: shown at 80x24 too, where the info line folds
-            m.border_subtitle = text.removeprefix("cursor ")
+            m.border_subtitle = fm.cursor_short(self.scenario, event.xy) + (" ◆" if self.picked else "")
 
     def _reach_m(self) -> float:
         """How near the cursor a waypoint must be to be the one edited: 3 columns."""
