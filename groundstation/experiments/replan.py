@@ -40,6 +40,7 @@ from planners.scenario import Scenario
 
 DEFAULT_SCENARIOS = ("env4", "env3-popup", "map1-popup")
 GOAL_TOLERANCE_M = 5.0
+BENCH_LINK_TIMEOUT_S = 10.0
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -99,6 +100,7 @@ async def fly_trial(sc: Scenario, *, replanning: bool, speedup: float, rng: np.r
                     horizon_s: float = 20.0, margin_m: float = 3.0) -> dict[str, Any]:
     """One flight on the emulator; the row of the trial."""
     from groundstation.link import Vehicle
+    from groundstation.link.connection import LinkConfig
     from groundstation.pipeline import vehicle as ops
     from groundstation.pipeline.build import build_mission
     from groundstation.pipeline.checks import check_mission
@@ -119,13 +121,19 @@ async def fly_trial(sc: Scenario, *, replanning: bool, speedup: float, rng: np.r
     est = chk.estimate_s
     timeout = 3.0 * est / speedup + 60.0
     # the vehicle in its own process: planning in this one does not slow its clock or link
-    emu = EmulatorProcess(ops.emulator_config(sc, built.mission, speedup=speedup), ["udpin:127.0.0.1:0"],
-                          scenario=sc)
+    # Link-loss timeouts of 10 s on both sides (PX4's COM_DL_LOSS_T) rather than the
+    # ground station's 2 s and the emulator's 5 s: on two cores shared with other jobs a
+    # niced process can go unscheduled for seconds, and the benchmark judges replanning,
+    # not the link's failsafes.
+    cfg = dataclasses.replace(ops.emulator_config(sc, built.mission, speedup=speedup),
+                              gcs_timeout_s=BENCH_LINK_TIMEOUT_S)
+    emu = EmulatorProcess(cfg, ["udpin:127.0.0.1:0"], scenario=sc)
     await asyncio.to_thread(emu.start)
     row: dict[str, Any] = {"mode": "replan" if replanning else "baseline"}
     t0 = time.monotonic()
     try:
-        v = await Vehicle.connect(f"udpout:127.0.0.1:{emu.addresses[0][1]}", timeout_s=30)
+        v = await Vehicle.connect(f"udpout:127.0.0.1:{emu.addresses[0][1]}", timeout_s=30,
+                                  config=LinkConfig(link_timeout_s=BENCH_LINK_TIMEOUT_S))
         recs: list[Any] = []  # kept when the flight ends in an error too
         try:
             if replanning:
