@@ -110,7 +110,7 @@ def repair_candidates(static: Scenario, knowledge: Knowledge, *, now_sim: float,
     targets = [(remaining[rejoin], remaining[rejoin + 1:])] if rejoin is not None else []
     targets.append((remaining[-1], np.zeros((0, 3))))
     head = [vehicle_pos[None]] if np.linalg.norm(lead - vehicle_pos) > 0.5 else []
-    cands: list[tuple[float, FloatArray]] = []
+    cands: list[tuple[float, FloatArray, int]] = []
     for via in _vias(centre, reach, route_dir, vel, point):
         if not (np.all(via >= lo) and np.all(via <= hi)):
             continue
