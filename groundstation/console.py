@@ -24,7 +24,24 @@ def quiet_float_warnings() -> None:
     warnings.filterwarnings("ignore", message=FLOAT_WARNINGS, category=RuntimeWarning)
 
 
+#: One BLAS thread unless the user says otherwise (set before numpy loads). The planners'
+#: matrix products are small (a swarm's waypoints times a leg's sample weights); OpenBLAS's
+#: worker threads spin for them on the other core, and on a loaded 2-core machine a 30-waypoint
+#: plan took 31-38 s with its default threads against 8.6 s with one. Parallel work goes
+#: through processes (Dask workers inherit this), not BLAS threads. ``bench`` does the same.
+BLAS_THREAD_VARS = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
+
+
+def one_blas_thread() -> None:
+    """Default every variable of :data:`BLAS_THREAD_VARS` to 1; a value already set stays."""
+    import os
+
+    for var in BLAS_THREAD_VARS:
+        os.environ.setdefault(var, "1")
+
+
 def main() -> None:
+    one_blas_thread()  # first: numpy reads these when it loads
     try:
         from groundstation.cli.app import main as run
     except KeyboardInterrupt:
