@@ -23,6 +23,8 @@ Settings
 ``restart``             the vehicle, flying the old mission, reboots (new boot, empty
                         mission, on the ground); then we upload the new one
 ``second-gcs``          a second ground station uploads its own mission at the same time
+``second-gcs-same-ids`` the same with both stations on sysid/compid 255/190 (two ``uavplan
+                        upload`` at once): each hears the vehicle's requests to the other
 
 Protocol timeouts on both sides are scaled by ``scale`` (default 0.2: 50 ms per item,
 300 ms per step), the emulator runs ``speedup`` times faster than real time, so 100
@@ -59,6 +61,7 @@ class FaultSetting:
                 per-datagram probabilities of the emulator's lossy shim, both directions
     fault       ``none`` | ``stall`` | ``restart`` | ``second-gcs``
     expect_ok   whether a successful upload is the expected outcome (False for ``stall``)
+    same_ids    ``second-gcs``: both stations use one sysid/compid
     """
 
     name: str
@@ -67,6 +70,7 @@ class FaultSetting:
     reorder: float = 0.0
     fault: str = "none"
     expect_ok: bool = True
+    same_ids: bool = False
 
     def __post_init__(self) -> None:
         if self.fault not in ("none", "stall", "restart", "second-gcs"):
@@ -83,6 +87,7 @@ SETTINGS: tuple[FaultSetting, ...] = (
     FaultSetting(name="stall", fault="stall", expect_ok=False),
     FaultSetting(name="restart", fault="restart"),
     FaultSetting(name="second-gcs", fault="second-gcs"),
+    FaultSetting(name="second-gcs-same-ids", fault="second-gcs", same_ids=True),
 )
 SETTING_NAMES = tuple(s.name for s in SETTINGS)
 
@@ -193,7 +198,8 @@ class _Bench:
         for k in range(n):
             self.vehicles.append(await Vehicle.connect(
                 f"udpout:127.0.0.1:{self.port}", timeout_s=5.0, mission_timeouts=timeouts,
-                config=LinkConfig(system_id=255 - k, link_timeout_s=self.cfg.link_timeout_s)))
+                config=LinkConfig(system_id=255 if self.s.same_ids else 255 - k,
+                                  link_timeout_s=self.cfg.link_timeout_s)))
         return self
 
     async def __aexit__(self, *exc: object) -> None:
@@ -384,13 +390,13 @@ def summarize(trials: list[dict[str, Any]], settings: list[str] | None = None) -
 
 def format_table(rows: list[dict[str, Any]]) -> str:
     """Plain-text fault table (fixed-width, for the terminal and the report)."""
-    head = (f"{'setting':<12} {'trials':>6} {'completed':>9} {'rate':>6} {'clean fail':>10} "
+    head = (f"{'setting':<19} {'trials':>6} {'completed':>9} {'rate':>6} {'clean fail':>10} "
             f"{'median s':>8} {'p95 s':>6} {'corrupted':>9}  outcomes / errors")
     lines = [head, "-" * len(head)]
     for r in rows:
         oc = " ".join(f"{k}={v}" for k, v in r["outcomes"].items() if v)
         er = " ".join(f"{k}={v}" for k, v in sorted(r["errors"].items()))
-        lines.append(f"{r['setting']:<12} {r['trials']:>6} {r['completed']:>9} "
+        lines.append(f"{r['setting']:<19} {r['trials']:>6} {r['completed']:>9} "
                      f"{100 * r['completion_rate']:>5.1f}% {r['clean_failures']:>10} "
                      f"{r['median_s']:>8.3f} {r['p95_s']:>6.3f} {r['corrupted']:>9}  "
                      f"{oc}{'; ' + er if er else ''}")

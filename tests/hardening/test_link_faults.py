@@ -54,7 +54,8 @@ def test_fault_setting_a_few_trials(name):
     trials = asyncio.run(rel.run_setting(rel.setting(name), n, np.random.default_rng(7),
                                          config=rel.TrialConfig(items=10)))
     assert len(trials) == n
-    check_rows(trials, min_rate=1.0 if rel.setting(name).drop <= 0.1 else 0.5)
+    # same ids: COUNTs crossing before the first item cancel both (about 1 trial in 40), honestly
+    check_rows(trials, min_rate=1.0 if rel.setting(name).drop <= 0.1 and not rel.setting(name).same_ids else 0.5)
     if name == "stall":
         assert all(t["error"] in ("LinkLostError", "MissionTimeoutError", "MissionCancelledError")
                    for t in trials), trials
