@@ -348,9 +348,12 @@ def render_map(scenario: Scenario, paths: Sequence[MapPath] | Sequence[ArrayLike
         tr = np.atleast_2d(np.asarray(trail, dtype=float))
         col, row, leg = _polyline_cells_legs(v, width, height, tr)
         if trail_colours is not None and len(trail_colours) == len(tr):
-            tc = np.asarray(trail_colours, dtype=object)
-            for c in set(trail_colours):
-                sel = tc[leg] == c
+            # each cell in the colour of the latest sample on it (the trail in time order)
+            _, first_rev = np.unique((row * width + col)[::-1], return_index=True)
+            last = len(col) - 1 - first_rev
+            tc = np.asarray(trail_colours, dtype=object)[leg[last]]
+            for c in sorted(set(tc)):
+                sel = last[tc == c]
                 cv.put(col[sel], row[sel], "∘", str(c))
         else:
             cv.put(col, row, "∘", "white")
