@@ -251,6 +251,9 @@ def bench_replan_cmd(
     seed: Annotated[int, typer.Option("--seed")] = 0,
     speedup: Annotated[float, typer.Option("--speedup", min=0.01, max=50, help="emulator speed-up")] = 4.0,
     baseline: Annotated[bool, typer.Option("--baseline/--no-baseline", help="also fly without replanning")] = True,
+    horizon: Annotated[float, typer.Option("--horizon", min=0.1, help="seconds ahead traffic conflicts are "
+                                           "acted on")] = 20.0,
+    margin: Annotated[float, typer.Option("--margin", min=0.0, help="metres kept from known zones and traffic")] = 3.0,
     replan: Annotated[bool, typer.Option("--replan/--no-replan", help="fly with replanning (--no-replan: the "
                                          "baseline row only, e.g. at another speed-up)")] = True,
     executor: Annotated[str, typer.Option("--executor", help="serial | local (flights at once: --workers)")] = "serial",
@@ -274,7 +277,8 @@ def bench_replan_cmd(
         runs_file = Path(f"{json}.runs.jsonl")
     with experiment_errors():
         settings = ReplanBenchSettings(scenarios=names(scenarios, "--scenarios"), trials=trials, seed=seed,
-                                       speedup=speedup, baseline=baseline, replanning=replan)
+                                       speedup=speedup, baseline=baseline, replanning=replan, horizon_s=horizon,
+                                       margin_m=margin)
         check_bench_outputs(None, json)
         report = run_replan_bench(settings, on_trial=show, executor=executor, workers=workers, runs_file=runs_file,
                                   resume=resume)

@@ -200,7 +200,9 @@ class ReplanReport:
     def text(self) -> str:
         head = (f"{'scenario':<11} {'mode':<8} {'n':>3} {'done%':>6} {'coll':>4} {'viol':>4} {'repl/fl':>7} "
                 f"{'holds':>5} {'lat wall med/p95 s':>18} {'lat sim med/p95 s':>17} {'extra%':>7}")
-        lines = [f"bench replan: speedup {self.settings.speedup:g}, seed {self.settings.seed}", head]
+        st = self.settings
+        lines = [f"bench replan: speedup {st.speedup:g}, seed {st.seed}, horizon {st.horizon_s:g} s, "
+                 f"margin {st.margin_m:g} m", head]
         for s in self.summary():
             lines.append(
                 f"{s['scenario']:<11} {s['mode']:<8} {s['trials']:>3} {s['completed_pct']:>6.1f} "

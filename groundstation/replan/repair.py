@@ -4,7 +4,7 @@ The cheapest warm start from the remaining route: keep it, and replace the stret
 around the conflict by ``lead -> via -> rejoin``, where ``via`` stands beside what the
 route met (the zone's centre, or the track's predicted position when the vehicle gets
 there), moved sideways (either side of the route, and for traffic either side of its
-line of motion) or over and under it by 1.3 to 3 times its reach, and ``rejoin`` is the
+line of motion) or over and under it by 1 to 2.7 times its reach, and ``rejoin`` is the
 first vertex of the remaining route clear of the conflict (or the goal). A candidate
 costs a few vectorised tests, no simulation: inside the bounds; its new legs clear of
 the static scenario and the known zones (the gate's leg and altitude-band reasons,
@@ -27,8 +27,9 @@ from groundstation.replan.predict import Conflict, ReplanParams, first_conflict,
 from planners.scenario import Scenario
 
 FloatArray = NDArray[np.float64]
-#: Via points at these multiples of the conflict object's reach from its centre.
-REACH_MULTIPLES = (1.3, 1.7, 2.3, 3.0)
+#: Via points at these multiples of the conflict object's reach from its centre (the
+#: reach holds the margins already: the nearest that passes the checks is the shortest)
+REACH_MULTIPLES = (1.0, 1.2, 1.5, 2.0, 2.7)
 
 
 def _unit(v: FloatArray) -> FloatArray | None:
