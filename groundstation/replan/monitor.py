@@ -7,8 +7,9 @@ so nothing is read before it arrives); every ``check_s`` (and at once when somet
 is heard) the remaining route is timed and checked
 (:mod:`groundstation.replan.predict`). A conflict with a known zone anywhere on the route,
 or with traffic within the horizon, starts a replan
-(:func:`groundstation.replan.replanner.replan`, in a worker thread so the link keeps
-running) from the vehicle's position a lead time ahead; the new mission is uploaded with
+(:func:`groundstation.replan.replanner.replan`, in a child process,
+:mod:`groundstation.replan.worker`, so the link's loop and the planner do not share an
+interpreter lock) from the vehicle's position a lead time ahead; the new mission is uploaded with
 the mission protocol and started from the lead point (MISSION_START from that item,
 which is how our emulator and PX4 take a new current item in flight). No route within
 the conflict's time: the vehicle is commanded to hold, and replanning retries from
@@ -100,8 +101,13 @@ class ReplanMonitor:
     """Replanning for one flight of ``mission`` over ``scenario`` (its static part only)."""
 
     def __init__(self, vehicle: Any, scenario: Scenario, mission: Any, *, params: ReplanParams | None = None,
-                 rng: np.random.Generator, on_record: Callable[[ReplanRecord], None] | None = None) -> None:
+                 rng: np.random.Generator, on_record: Callable[[ReplanRecord], None] | None = None,
+                 process: bool = True) -> None:
         self.vehicle = vehicle
+        #: plan in a child process (groundstation.replan.worker) rather than a thread of
+        #: this one; until it is up, or if it fails, in a thread
+        self.process = process
+        self._worker: Any = None
         self.static = static_part(scenario)
         self.params = params or ReplanParams()
         self.rng = rng
@@ -140,12 +146,45 @@ class ReplanMonitor:
     # -- the loop ---------------------------------------------------------------------
     async def run(self, stop: asyncio.Event | None = None) -> None:
         """Monitor until cancelled (or ``stop`` is set)."""
-        with self.vehicle.conn.handler(self._on_message):
-            while stop is None or not stop.is_set():
-                with contextlib.suppress(asyncio.TimeoutError):
-                    await asyncio.wait_for(self._news.wait(), CHECK_S)
-                self._news.clear()
-                await self.step()
+        starting = asyncio.ensure_future(self._start_worker()) if self.process else None
+        try:
+            with self.vehicle.conn.handler(self._on_message):
+                while stop is None or not stop.is_set():
+                    with contextlib.suppress(asyncio.TimeoutError):
+                        await asyncio.wait_for(self._news.wait(), CHECK_S)
+                    self._news.clear()
+                    await self.step()
+        finally:
+            if starting is not None:
+                starting.cancel()
+            worker, self._worker = self._worker, None
+            if worker is not None:
+                await asyncio.shield(asyncio.to_thread(worker.close))
+
+    async def _start_worker(self) -> None:
+        from groundstation.replan.worker import ReplanWorker, ReplanWorkerError
+
+        worker = ReplanWorker()
+        try:
+            await asyncio.to_thread(worker.start, self.static)
+        except ReplanWorkerError:
+            return  # replans run in a thread of this process
+        except asyncio.CancelledError:
+            await asyncio.to_thread(worker.close)
+            raise
+        self._worker = worker
+
+    async def _plan_off_loop(self, **kw: Any) -> Any:
+        """:func:`replan` in the worker process, else in a thread."""
+        from groundstation.replan.worker import ReplanWorkerError
+
+        worker = self._worker
+        if worker is not None and worker.running:
+            try:
+                return await asyncio.to_thread(worker.replan, **kw)
+            except ReplanWorkerError:
+                self._worker = None
+        return await asyncio.to_thread(replan, **kw)
 
     def vehicle_state(self) -> tuple[FloatArray, float] | None:
         """The vehicle's local position extrapolated to now, and its clock now."""
@@ -230,9 +269,9 @@ class ReplanMonitor:
     async def _replan_body(self, pos: FloatArray, now_sim: float, remaining: FloatArray, c: Conflict | None,
                            *, resume: bool, detect: float) -> None:
         lead_s = 0.0 if resume else max(self.params.lead_s, self._latency_s * self.knowledge.rate * 1.5)
-        out = await asyncio.to_thread(
-            replan, self.static, self.knowledge, now_sim=now_sim, vehicle_pos=pos, remaining=remaining,
-            conflict=c, params=self.params, lead_s=lead_s, lands=self.route.lands, rng=self.rng)
+        out = await self._plan_off_loop(
+            static=self.static, knowledge=self.knowledge, now_sim=now_sim, vehicle_pos=pos, remaining=remaining,
+            conflict=c, params=self.params, lead_s=lead_s, lands=self.route.lands, rng=self.rng.spawn(1)[0])
         cause = c.describe() if c is not None else "holding"
         reveal_w = c.reveal_wall_s if c is not None else detect
         reveal_s = c.reveal_sim_s if c is not None else now_sim
@@ -376,7 +415,7 @@ async def fly_replanning(vehicle: Any, check: Any, *, params: ReplanParams | Non
 
     if check.scenario is None:
         raise PipelineError("--replan needs the mission's scenario (a path file, or --scenario)")
-    await asyncio.to_thread(warm_up, check.scenario)
+    await asyncio.to_thread(warm_up, check.scenario)  # this process's part (the worker warms itself)
     mon = ReplanMonitor(vehicle, check.scenario, check.mission, params=params, rng=rng, on_record=on_record)
     task = asyncio.ensure_future(mon.run())
     flight = asyncio.ensure_future(ops.fly(vehicle, check, mission_total=lambda: mon.total, **fly_options))

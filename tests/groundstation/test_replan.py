@@ -415,3 +415,25 @@ def test_the_ground_station_learns_a_popup_zone_only_after_the_emulator_publishe
     got = next(x for x in kn.learned if x.what == "zone on")
     assert got.ident == pub.ident == 1 and got.wall_s >= pub.wall_s and pub.world_s >= 1.0
     assert np.hypot(kn.zones[1].zone.center[0] - 100.0, kn.zones[1].zone.center[1] - 40.0) < 0.5
+
+
+@pytest.mark.slow  # a fresh interpreter imports the planners and the gate: 5-15 s on busy cores
+def test_the_replanning_process_answers_as_the_replanner_in_this_process():
+    from groundstation.replan.replanner import replan, static_part
+    from groundstation.replan.worker import ReplanWorker
+
+    st = static_part(load_scenario("env4"))
+    route = np.array([[10.0, 10.0, 20.0], [10.0, 60.0, 20.0], [10.0, 120.0, 20.0], [10.0, 170.0, 20.0]])
+    kn = Knowledge(home=st.home)
+    kn.zones[1] = KnownZone(ident=1, zone=TimedZone(kind="cylinder", center=(12.0, 90.0, 0.0), radius=8.0,
+                                                     height=40.0), sim_s=0.0, wall_s=0.0)
+    p = ReplanParams()
+    pts, tau = timed_samples(route, LIM, spacing_m=1.0, horizon_s=np.inf)
+    kw = dict(static=st, knowledge=kn, now_sim=0.0, vehicle_pos=route[0], remaining=route,
+              conflict=first_conflict(pts, tau, 0.0, kn, p), params=p, lead_s=2.0, lands=True)
+    here = replan(**kw, rng=np.random.default_rng(3))
+    with ReplanWorker().start() as w:
+        there = w.replan(**kw, rng=np.random.default_rng(3))
+    assert here.ok and there.ok and there.how == here.how
+    assert np.allclose(there.path, here.path)
+    assert [it.command for it in there.check.mission.items] == [it.command for it in here.check.mission.items]
