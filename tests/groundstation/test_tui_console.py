@@ -283,3 +283,23 @@ async def test_env3_energy_estimate_shown_before_upload_and_against_the_flown_en
         info = str(scr.query_one("#mission-info").render())
         assert "estimate/flown" in info and f"energy {ratio:.2f}" in info
         assert any(s.startswith("flown") for s in messages(app))
+
+
+@pytest.mark.slow  # whole missions: map1's is 12 minutes of vehicle time
+@pytest.mark.parametrize(("name", "speedup"), [("map1", 20), ("env3", 2)])  # env3: a heartbeat is 2 s
+async def test_flight_time_and_energy_estimates_within_10_percent_of_the_flown(name, speedup):
+    """The default plan (seed 1) flown whole through the app: the estimate of time (armed,
+    takeoff to landing) and energy against what the vehicle reported."""
+    app = UavplanApp([name], speedup=speedup)
+    async with app.run_test(size=SIZE) as pilot:
+        scr = app.screen
+        await pilot.press("p")
+        await wait_until(pilot, lambda: scr.results and scr.planning is None, timeout_s=120, what="plan")
+        await fly(pilot, app, scr)
+        await wait_until(pilot, lambda: scr.flights and not app.session.console.raw.post_flight, timeout_s=240,
+                         what=lambda: f"landed ({messages(app)[-3:]})")
+        est, flown = scr.flight_estimate, scr.flights[-1]
+        rt, re_ = est.time_s / flown.armed_s, est.energy_wh / flown.energy_wh
+        print(f"{name} at {speedup}x: estimate {est.time_s:.1f} s {est.energy_wh:.2f} Wh, flown {flown.armed_s:.1f} s "
+              f"armed {flown.energy_wh:.2f} Wh: time {rt:.3f}, energy {re_:.3f}")
+        assert 0.9 <= rt <= 1.1 and 0.9 <= re_ <= 1.1, (est, flown)
