@@ -283,6 +283,13 @@ async def test_env3_energy_estimate_shown_before_upload_and_against_the_flown_en
         info = str(scr.query_one("#mission-info").render())
         assert "estimate/flown" in info and f"energy {ratio:.2f}" in info
         assert any(s.startswith("flown") for s in messages(app))
+        # the trail by tracking error: measured against the mission aboard, mostly within the
+        # acceptance radius (2 m)
+        m = scr.query_one(MapWidget)
+        await pilot.press("b")
+        await wait_until(pilot, lambda: m.trail_mode == "error", what="trail by tracking error")
+        err = m.trail_values()
+        assert len(err) >= 5 and np.isfinite(err).all() and float(np.median(err)) < 2.0, err  # 2 Hz of wall time
 
 
 @pytest.mark.slow  # whole missions: map1's is 12 minutes of vehicle time

@@ -737,8 +737,6 @@ class ScenarioScreen(Screen):
             self._transfer = False
         self.uploads.append(up)
         self.flight_estimate = self.estimates.get(label)
-        c = self.session.console
-        self.query_one(MapWidget).show(trail_reference=None if c is None else np.array(c.track_reference))
         mission = chk.mission
         self.app.record("log_mission", mission, scenario=self.scenario)  # type: ignore[attr-defined]
         self.item_xy = self._items_local(mission)
@@ -1094,8 +1092,10 @@ class ScenarioScreen(Screen):
         if self.item_xy is not None and 0 <= t.current < len(self.item_xy):
             tgt = self.item_xy[t.current]
             target = tgt if np.all(np.isfinite(tgt[:2])) else None
+        c = self.session.console
+        ref = c.track_reference if c is not None else None  # follows a replanned mission too
         self.query_one(MapWidget).show(vehicle=local, trail=np.array(self.trail), target=target,
-                                       t_s=t.flight_time_s)
+                                       t_s=t.flight_time_s, trail_reference=ref)
         self._update_legend()
         act = self.active_result()
         if act is not None:
