@@ -252,7 +252,7 @@ def bench_replan_cmd(
     speedup: Annotated[float, typer.Option("--speedup", min=0.01, max=50, help="emulator speed-up")] = 4.0,
     baseline: Annotated[bool, typer.Option("--baseline/--no-baseline", help="also fly without replanning")] = True,
     horizon: Annotated[float, typer.Option("--horizon", min=0.1, help="seconds ahead traffic conflicts are "
-                                           "acted on")] = 20.0,
+                                           "acted on")] = 12.0,
     margin: Annotated[float, typer.Option("--margin", min=0.0, help="metres kept from known zones and traffic")] = 3.0,
     replan: Annotated[bool, typer.Option("--replan/--no-replan", help="fly with replanning (--no-replan: the "
                                          "baseline row only, e.g. at another speed-up)")] = True,

@@ -330,7 +330,7 @@ def fly_cmd(
         "--replan", help="replan in flight around traffic (ADSB_VEHICLE) and pop-up zones the vehicle "
         "reports (groundstation.replan)")] = False,
     horizon: Annotated[float, typer.Option("--horizon", min=0.1, max=1e4,
-                                           help="--replan: seconds ahead conflicts are acted on")] = 20.0,
+                                           help="--replan: seconds ahead traffic conflicts are acted on")] = 12.0,
     margin: Annotated[float, typer.Option("--margin", min=0.0, max=1e4,
                                           help="--replan: metres kept from known zones and traffic")] = 3.0,
 ) -> None:

@@ -51,7 +51,7 @@ class ReplanBenchSettings:
     speedup: float = 4.0
     baseline: bool = True
     replanning: bool = True
-    horizon_s: float = 20.0
+    horizon_s: float = 12.0
     margin_m: float = 3.0
 
     def meta(self) -> dict[str, Any]:
@@ -97,7 +97,7 @@ def oracle_length(sc: Scenario, rng: np.random.Generator) -> float:
 
 
 async def fly_trial(sc: Scenario, *, replanning: bool, speedup: float, rng: np.random.Generator,
-                    horizon_s: float = 20.0, margin_m: float = 3.0) -> dict[str, Any]:
+                    horizon_s: float = 12.0, margin_m: float = 3.0) -> dict[str, Any]:
     """One flight on the emulator; the row of the trial."""
     from groundstation.link import Vehicle
     from groundstation.link.connection import LinkConfig

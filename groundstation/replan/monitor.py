@@ -239,9 +239,11 @@ class ReplanMonitor:
         detect = time.monotonic()
         self._last_try_wall = detect
         watch = None
-        if c is not None and not resume and not self.holding:
-            # a replan still running (or uploading) hold_before_s before the conflict
-            # stops the vehicle first: a slow or starved ground station must not fly on
+        if c is not None and c.what == "zone" and not resume and not self.holding:
+            # a replan still running (or uploading) hold_before_s before a zone stops the
+            # vehicle first: a slow or starved ground station must not fly on into it.
+            # Not for traffic: a vehicle stopped on a moving obstacle's way is where it
+            # is going (the flights showed it), flying on at least keeps moving
             due = detect + max(c.tau_s - self.params.hold_before_s, 0.0) / self.knowledge.rate
             watch = asyncio.ensure_future(self._brake_at(due, c, remaining))
         self._committing = False
@@ -360,8 +362,8 @@ class ReplanMonitor:
                 continue
             pts, tau = timed_samples(leg, self.static.vehicle, spacing_m=self.params.spacing_m,
                                      horizon_s=math.inf)
-            if first_conflict(pts, tau, now_sim, self.knowledge, self.params) is None:
-                return sq
+            if first_conflict(pts, tau, now_sim, self.knowledge, self.params, escaping=True) is None:
+                return sq  # (a leg that leaves a margin the vehicle is in is clear)
         return None
 
     def _record(self, outcome: str, cause: str, reason: str, how: str, reveal_w: float, reveal_s: float,

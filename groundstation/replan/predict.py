@@ -39,9 +39,11 @@ class ReplanParams:
 
     horizon_s
         How far ahead (vehicle seconds) conflicts with traffic are looked for and acted
-        on (zones: the whole route): 20 s,
-        four times the ~5 s a multicopter at 5 m/s needs to brake, replan and turn with
-        a wall-clock second of replanning at speed-up 1 to spare.
+        on (zones: the whole route): 12 s, twice the ~5 s a multicopter at 5 m/s needs to
+        brake, replan and turn with a wall-clock second of replanning at speed-up 1, and
+        short enough that the margin grown with the extrapolation (8 + 3 + 1.5 x 12 =
+        29 m) is not mostly spurious: at 20 s (41 m) Env 4's turning obstacles made twice
+        the replans and detours (bench replan, docs/replanning.md).
     margin_m
         Clearance added to every known zone and track: 3 m (the emulator's violation
         limit of 1 m plus 2 m of GNSS and tracking error).
@@ -97,7 +99,7 @@ class ReplanParams:
         conflict zone in 7 s.
     """
 
-    horizon_s: float = 20.0
+    horizon_s: float = 12.0
     margin_m: float = 3.0
     margin_growth_mps: float = 1.5
     traffic_radius_m: float = 8.0
