@@ -42,8 +42,8 @@ class ReplanParams:
         on (zones: the whole route): 12 s, twice the ~5 s a multicopter at 5 m/s needs to
         brake, replan and turn with a wall-clock second of replanning at speed-up 1, and
         short enough that the margin grown with the extrapolation (8 + 3 + 1.5 x 12 =
-        29 m) is not mostly spurious: at 20 s (41 m) Env 4's turning obstacles made twice
-        the replans and detours (bench replan, docs/replanning.md).
+        29 m) is not mostly spurious: at 20 s it is 41 m, where Env 4's obstacles turn
+        back on their ellipses (docs/replanning.md compares 12 and 20 s).
     margin_m
         Clearance added to every known zone and track: 3 m (the emulator's violation
         limit of 1 m plus 2 m of GNSS and tracking error).
