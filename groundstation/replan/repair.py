@@ -111,14 +111,21 @@ def repair_candidates(static: Scenario, knowledge: Knowledge, *, now_sim: float,
     targets = [(remaining[rejoin], remaining[rejoin + 1:])] if rejoin is not None else []
     targets.append((remaining[-1], np.zeros((0, 3))))
     head = [vehicle_pos[None]] if np.linalg.norm(lead - vehicle_pos) > 0.5 else []
-    cands: list[tuple[float, FloatArray, int]] = []
+    # the route's vertices between the lead point and the conflict's leg are kept (the
+    # warm start: in a dense field the straight line from the lead point to the via
+    # point cuts their corners); the shortcut without them is a candidate too
+    kept = [remaining[nxt:k + 1]] if k >= nxt else []
+    cands: list[tuple[float, FloatArray, FloatArray]] = []
     for via in _vias(centre, reach, route_dir, vel, point):
         if not (np.all(via >= lo) and np.all(via <= hi)):
             continue
         for target, tail in targets:
-            new = np.vstack([lead, via, target])
-            full = np.vstack([*head, new, tail]) if len(tail) else np.vstack([*head, new])
-            cands.append((float(np.linalg.norm(np.diff(full, axis=0), axis=1).sum()), full, len(head) + 3))
+            for keep in ([kept[0], np.zeros((0, 3))] if kept else [np.zeros((0, 3))]):
+                new = np.vstack([lead[None], keep, via[None], target[None]])
+                full = np.vstack([*head, new, tail]) if len(tail) else np.vstack([*head, new])
+                # the legs the repair adds: from the last kept point through via to target
+                fresh = np.vstack([(keep[-1] if len(keep) else lead)[None], via[None], target[None]])
+                cands.append((float(np.linalg.norm(np.diff(full, axis=0), axis=1).sum()), full, fresh))
     cands.sort(key=lambda c: c[0])
     out: list[FloatArray] = []
     lim = static.vehicle
@@ -126,12 +133,12 @@ def repair_candidates(static: Scenario, knowledge: Knowledge, *, now_sim: float,
     if sc.kind == "obstacles" and sc.obstacles:  # a lead point nearer than that may leave
         ends = np.vstack([vehicle_pos, lead] + [t for t, _ in targets])
         floor = min(floor, float(np.min(cylinder_clearance(sc, ends))))
-    for _, full, n_new in cands:
+    for _, full, fresh in cands:
         reasons, _hit = path_reasons(sc, full)
         if reasons:
             continue
         if sc.kind == "obstacles" and sc.obstacles:  # the new legs keep the clearance
-            pts = _sample(full[:n_new], params.spacing_m)
+            pts = _sample(fresh, params.spacing_m)
             if float(np.min(cylinder_clearance(sc, pts))) < floor:
                 continue
         pts, tau = timed_samples(full, lim, spacing_m=params.spacing_m, horizon_s=math.inf)

@@ -345,12 +345,14 @@ def test_local_repair_goes_beside_a_zone_and_a_crossing_track():
     assert c is not None and c.what == "zone"
     lead = np.array([10.0, 20.0, 20.0])
     got = repair_candidates(st, kn, now_sim=0.0, vehicle_pos=route[0], lead=lead,
-                            remaining=np.vstack([route[0], route[1:]]), nxt=1, rejoin=2, conflict=c, params=p)
+                            remaining=np.vstack([route[0], route[1:]]), nxt=1, rejoin=2, conflict=c, params=p,
+                            max_candidates=50)
     assert got, "no repair"
     best = got[0]
     assert np.allclose(best[:2], [route[0], lead]) and np.allclose(best[-1], route[-1])
-    # the rejoining candidates keep the rest of the route
-    assert any(len(g) == 5 and np.allclose(g[-2:], route[2:]) for g in got)
+    # candidates rejoining the route keep the rest of it; the vertex before the conflict stays
+    assert any(np.allclose(g[-2:], route[2:]) for g in got)
+    assert any(np.allclose(g[2], route[1]) for g in got)
     via = best[2]
     assert np.hypot(via[0] - 12.0, via[1] - 90.0) > 8.0 + p.margin_m
     assert first_collision(gate_scenario(st, kn), best) is None
