@@ -7,9 +7,9 @@ from __future__ import annotations
 import json
 import os
 import sys
-from pathlib import Path
 
 from groundstation.experiments.hostile import CASES, HostileTask, run_task
+from groundstation.fileio import atomic_write_text
 
 
 def main(only: list[str]) -> int:
@@ -28,7 +28,7 @@ def main(only: list[str]) -> int:
         report.append(r)
     sys.stdout.write(f"tried {tried}, mishandled {mishandled}\n")
     if os.environ.get("HOSTILE_REPORT"):
-        Path(os.environ["HOSTILE_REPORT"]).write_text(json.dumps(report, indent=1))
+        atomic_write_text(os.environ["HOSTILE_REPORT"], json.dumps(report, indent=1))
     return 0
 
 

@@ -15,6 +15,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 from groundstation.experiments.hostile.runner import Case
+from groundstation.fileio import atomic_write_bytes, atomic_write_text
 
 HOME = (47.397742, 8.545594, 488.0)
 SCEN_HEAD = ('name = "h"\nkind = "obstacles"\nbounds = {{ x = [0, {b}], y = [0, {b}], z = [0, 100] }}\n'
@@ -27,7 +28,7 @@ def scenario(tmp: Path, *, bounds: float = 200, obstacles: int = 1, extra: str =
     f = tmp / name
     obs = ",\n".join(f"  {{ center = [{20 + (i % 300) * 0.5}, {150 + (i // 300) * 0.01}], radius = 0.1, height = 5 }}"
                      for i in range(obstacles))
-    f.write_text(SCEN_HEAD.format(b=bounds) + extra + (f"obstacles = [\n{obs}\n]\n" if obstacles else ""))
+    atomic_write_text(f, SCEN_HEAD.format(b=bounds) + extra + (f"obstacles = [\n{obs}\n]\n" if obstacles else ""))
     return f
 
 
@@ -36,7 +37,7 @@ def wpl_file(tmp: Path, n: int, name: str = "m.waypoints") -> Path:
     rows = [f"0\t1\t0\t16\t0\t0\t0\t0\t{lat}\t{lon}\t{alt}\t1"]
     rows += [f"{i}\t0\t3\t16\t0\t0\t0\t0\t{lat + 1e-6 * (i % 1000):.8f}\t{lon:.8f}\t20\t1" for i in range(1, n + 1)]
     f = tmp / name
-    f.write_text("QGC WPL 110\n" + "\n".join(rows) + "\n")
+    atomic_write_text(f, "QGC WPL 110\n" + "\n".join(rows) + "\n")
     return f
 
 
@@ -45,27 +46,26 @@ def path_file(tmp: Path, n: int, *, scenario_ref: str = "env1", far: float = 0.0
     if far:
         pts[len(pts) // 2] = [far, far, 20.0]
     f = tmp / name
-    f.write_text(json.dumps({"scenario": scenario_ref, "waypoints": pts}))
+    atomic_write_text(f, json.dumps({"scenario": scenario_ref, "waypoints": pts}))
     return f
 
 
 def deep_json(tmp: Path, depth: int, name: str = "deep.plan") -> Path:
     f = tmp / name
-    f.write_text('{"fileType": "Plan", "mission": ' + "[" * depth + "]" * depth + "}")
+    atomic_write_text(f, '{"fileType": "Plan", "mission": ' + "[" * depth + "]" * depth + "}")
     return f
 
 
 def deep_toml(tmp: Path, depth: int, name: str = "deep.toml", *, tables: bool = False) -> Path:
     f = tmp / name
     body = ("x = " + "{a = " * depth + "1" + "}" * depth) if tables else ("x = " + "[" * depth + "]" * depth)
-    f.write_text(SCEN_HEAD.format(b=200) + body + "\n")
+    atomic_write_text(f, SCEN_HEAD.format(b=200) + body + "\n")
     return f
 
 
 def sparse(tmp: Path, size: int, name: str) -> Path:
-    f = tmp / name
-    with open(f, "wb") as h:
-        h.truncate(size)  # a hole: no disk used
+    f = atomic_write_bytes(tmp / name, b"")
+    os.truncate(f, size)  # a hole: no disk used
     return f
 
 
@@ -109,7 +109,7 @@ def _made(p: Path, data: bytes | None) -> Path:
     if data is None:
         p.mkdir()
     else:
-        p.write_bytes(data)
+        atomic_write_bytes(p, data)
     return p
 
 
@@ -252,7 +252,7 @@ def _nesting_cases() -> list[Case]:
 # ----------------------------------------------------------------------------- missions
 def _far_path(tmp: Path, xy: float, z: float = 20.0, name: str = "far.json") -> Path:
     f = tmp / name
-    f.write_text(json.dumps({"scenario": "env1", "waypoints": [[8, 12, 10], [xy, xy, z], [185, 125, 15]]}))
+    atomic_write_text(f, json.dumps({"scenario": "env1", "waypoints": [[8, 12, 10], [xy, xy, z], [185, 125, 15]]}))
     return f
 
 
@@ -271,7 +271,7 @@ def _mission_cases() -> list[Case]:
         def mk(t: Path, z=z) -> list[str]:
             lat, lon, _ = HOME
             f = t / "alt.waypoints"
-            f.write_text(f"QGC WPL 110\n0\t1\t0\t16\t0\t0\t0\t0\t{lat}\t{lon}\t488\t1\n"
+            atomic_write_text(f, f"QGC WPL 110\n0\t1\t0\t16\t0\t0\t0\t0\t{lat}\t{lon}\t488\t1\n"
                          f"1\t0\t3\t16\t0\t0\t0\t0\t{lat}\t{lon}\t{z}\t1\n")
             return ["import", str(f)]
         c.append(Case(f"import an item at altitude {z:g} m", mk, 2, "centimetre"))
@@ -299,7 +299,7 @@ def _injection_cases() -> list[Case]:
         extra = f'description = "d{_toml_escape(pay)}"\n'
         def scen(t: Path, pay=pay, extra=extra) -> str:
             f = scenario(t, extra=extra)
-            f.write_text(f.read_text().replace('name = "h"', f'name = "h{_toml_escape(pay)}"'))
+            atomic_write_text(f, f.read_text().replace('name = "h"', f'name = "h{_toml_escape(pay)}"'))
             return str(f)
         c.append(Case(f"{name} in a scenario name: scenario check", lambda t, s=scen: ["scenario", "check", s(t)], 0,
                       fast=name == "osc52"))
@@ -343,7 +343,7 @@ def mission_file(tmp: Path, fmt: str, dlat: float, dlon: float, *, n: int = 3, a
                        y=at_(0, True)[1], z=30.0, mission_type=MissionType.RALLY),) if rally else ()
     m = Mission(home=HOME, items=items, rally=pts)
     f = tmp / f"far.{fmt}"
-    f.write_text(wpl.dumps(m) if fmt == "waypoints" else qgcplan.dumps(m))
+    atomic_write_text(f, wpl.dumps(m) if fmt == "waypoints" else qgcplan.dumps(m))
     return f
 
 

@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 
 from groundstation.experiments.hostile.runner import Case, run_uavplan
+from groundstation.fileio import atomic_write_text
 from missions.items import Cmd, Frame, MissionItem, MissionType
 
 HOME = (47.397742, 8.545594, 488.0)
@@ -201,7 +202,7 @@ def _fly_at_low_battery(force: bool) -> Callable[[Path], list[str]]:
         from sitl.emulator import EmulatorConfig, EmulatorThread
 
         f = tmp / "m.waypoints"
-        f.write_text(wpl.dumps(Mission(home=HOME, items=tuple(_mission(3, 0.0)))))
+        atomic_write_text(f, wpl.dumps(Mission(home=HOME, items=tuple(_mission(3, 0.0)))))
         with EmulatorThread(EmulatorConfig(battery=0.05), ["udpin:127.0.0.1:0"],
                             rng=np.random.default_rng(0)) as emu:
             port = emu.emulator.addresses[0][1]
