@@ -4,7 +4,7 @@ The cheapest warm start from the remaining route: keep it, and replace the stret
 around the conflict by ``lead -> via -> rejoin``, where ``via`` stands beside what the
 route met (the zone's centre, or the track's predicted position when the vehicle gets
 there), moved sideways (either side of the route, and for traffic either side of its
-line of motion) or over and under it by 1 to 2.7 times its reach, and ``rejoin`` is the
+line of motion, or straight away from it) or over and under it by 1 to 2.7 times its reach, and ``rejoin`` is the
 first vertex of the remaining route clear of the conflict (or the goal). A candidate
 costs a few vectorised tests, no simulation: inside the bounds; its new legs clear of
 the static scenario and the known zones (the gate's leg and altitude-band reasons,
@@ -78,6 +78,9 @@ def _vias(centre: FloatArray, reach: float, route_dir: FloatArray, vel: FloatArr
         if across is not None:
             dirs += [across, -across]
     dirs += [up, -up]
+    away = _unit(np.array([point[0] - centre[0], point[1] - centre[1], 0.0]))
+    if vel is not None and away is not None:  # straight away from the track (escaping it)
+        dirs.append(away)
     out = []
     for k in REACH_MULTIPLES:
         for d in dirs:
