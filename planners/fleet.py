@@ -116,6 +116,14 @@ class FleetParams:
         Sample step of the tracks (s); 0.2 s is 1 m at cruise speed.
     order
         ``given``: file order is priority order; ``longest``: longest solo path first.
+    apart_in_space
+        ``layers`` (and ``earliest``) at the vehicle's own launch time: a layer is taken
+        only if its track keeps the planned separation from every committed track *at
+        any time*, so the two are apart wherever they cross however early or late either
+        runs; only when no layer is free that way are the same-time candidates (layers
+        and delays, within ``timing_tolerance_s``) tried. True by default: on terrain the
+        emulator flew crossing routes up to 55 s ahead of the reference after 150 s
+        (map1, ``bench fleet``), far beyond any fixed timing tolerance.
     """
 
     min_separation_m: float = MIN_SEPARATION_M
@@ -128,6 +136,7 @@ class FleetParams:
     max_delay_s: float = 600.0
     dt: float = 0.2
     order: Literal["given", "longest"] = "given"
+    apart_in_space: bool = True
     planner: str | None = None
     planner_params: Any = None
     fallback_planners: tuple[str, ...] | None = None
@@ -388,6 +397,23 @@ class _Airspace:
                  if tracks else 0.0)
         self.reach = 2 * max(speed, 15.0) * self.shift * p.dt  # how far a timing error can move a pair
         self._ends: dict[tuple[float, ...], FloatArray] = {}
+        self._tracks = tracks
+        self._trees: list[Any] | None = None
+
+    def apart_in_space(self, track: FloatArray) -> bool:
+        """Whether ``track`` keeps the planned separation from every point of every
+        committed track, whenever either passes there (timing-independent)."""
+        if not self._tracks:
+            return True
+        if self._trees is None:
+            from scipy.spatial import cKDTree
+
+            self._trees = [cKDTree(np.unique(np.round(t, 1), axis=0)) for t in self._tracks]
+        for tree in self._trees:
+            d, _ = tree.query(track, k=1, distance_upper_bound=self.need)
+            if bool(np.isfinite(d).any()):
+                return False
+        return True
 
     def _least_to(self, point: FloatArray) -> FloatArray:
         """(K,) least distance of the committed vehicles to a fixed ``point``, timing
@@ -562,6 +588,13 @@ def _deconflict(scenario: Scenario, v: FleetVehicle, solo: PlanResult, committed
     longest = len(tracks[0]) + int(math.ceil(top * (1 / limits.climb_rate_mps + 1 / limits.descent_rate_mps)
                                              / p.dt)) + int(math.ceil(10 / p.dt))
     air = _Airspace(committed, waiting, p, longest, v.launch_s + p.max_delay_s)
+    if p.apart_in_space and p.strategy != "delay":  # layers apart wherever they cross, first
+        for k in range(p.max_layers):
+            path = layer(k)
+            if (path is not None and len(tracks[k]) <= longest and air.apart_in_space(tracks[k])
+                    and air.clear(tracks[k], v.launch_s)):
+                return FleetMember(vehicle=v, solo=solo, path=path, layer=k, layer_m=k * p.layer_spacing_m,
+                                   delay_s=0.0, launch_s=v.launch_s, track=tracks[k], dt=p.dt, status="exact")
     for k, delay in _candidates(p, flight_s):
         path = layer(k)
         if path is None:
