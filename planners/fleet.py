@@ -12,8 +12,10 @@ layer_spacing_m``: a vertical climb over the start, the path, a vertical descent
 the goal) and a **launch delay** (``k * delay_step_s``). ``strategy`` orders them:
 
 ``layers`` (default)
-    The lowest conflict-free layer at the vehicle's own launch time; delays only when no
-    layer is free. Vehicles in different layers are apart *wherever they cross*, so a
+    The lowest layer at the vehicle's own launch time whose track is apart *in space*
+    from every earlier track (``apart_in_space``: at any time, not only at the same
+    time); then the lowest conflict-free layer in time; delays only when no layer is
+    free. Vehicles in different layers are apart *wherever they cross*, so a
     vehicle that runs late or early (gusts, a slow climb, a ground station that starts
     it a second late) still keeps its separation; a delay only separates them in time,
     which is exactly the quantity a real flight gets wrong. This is "prioritised planning"

@@ -90,3 +90,33 @@ def test_params_are_checked():
         FleetParams(strategy="pray")  # type: ignore[arg-type]
     with pytest.raises(ValueError, match="min_separation_m"):
         FleetParams(min_separation_m=0)
+
+
+def _open_field() -> Scenario:
+    return Scenario(name="field", kind="obstacles", bounds=Bounds(x=(0, 400), y=(0, 400), z=(0, 60)),
+                    start=(10, 200, 10), goal=(390, 200, 10), home=Home(lat=47.0, lon=8.0, alt=400.0),
+                    obstacles=(Cylinder(center=(300, 50), radius=3.0, height=20.0),))
+
+
+#: a crosses the field's centre early; b's route crosses a's path right by a's start,
+#: long after a has left it: apart in time, not in space.
+CROSS = (FleetVehicle(name="a", sysid=1, start=(10, 200, 10), goal=(390, 200, 10)),
+         FleetVehicle(name="b", sysid=2, start=(40, 10, 10), goal=(40, 390, 10)))
+
+
+def test_layers_keep_crossing_routes_apart_in_space():
+    """By default a layer is taken only if the two routes are apart wherever they cross
+    (either vehicle may run early or late by any amount); time-only separation in one
+    layer is what the option turns off."""
+    from scipy.spatial.distance import cdist
+
+    sc = _open_field()
+    both = plan_fleet(sc, CROSS, FleetParams(), rng=np.random.default_rng(1), timing=timing)
+    timed = plan_fleet(sc, CROSS, FleetParams(apart_in_space=False), rng=np.random.default_rng(1), timing=timing)
+    assert both.success and timed.success
+    assert [m.layer for m in timed.members] == [0, 0]  # separated only because a has gone by then
+    a, b = (m.track for m in timed.members)
+    assert cdist(a, b).min() < 5.0  # the routes themselves cross
+    assert [m.layer for m in both.members] == [0, 1]
+    a, b = (m.track for m in both.members)
+    assert cdist(a, b).min() >= both.params.planning_separation_m
