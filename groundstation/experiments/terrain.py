@@ -206,7 +206,7 @@ def run_terrain(settings: TerrainSettings, build_params: ParamsBuilder, *, execu
                     progress=progress, label="bench terrain")
     wall = time.perf_counter() - t0
     errors = [f"{r.key}: {r.error}" for r in out if not r.ok]
-    results = [r.value if r.ok else {"fitness": math.inf, "success": False, "reason": r.error,
+    results: list[dict[str, Any]] = [r.value if r.ok else {"fitness": math.inf, "success": False, "reason": r.error,
                                      "runtime_s": r.runtime_s, "nfev": 0, "history": [], "path": None}
                for r in out]
     for res in results:
