@@ -18,9 +18,8 @@ number; the table's colours and numbers are the map's.
 
 from __future__ import annotations
 
-import functools
 from collections.abc import Callable
-from typing import Any, TypeVar
+from typing import Any
 
 import numpy as np
 from textual import work
@@ -32,31 +31,13 @@ from textual.widgets import Footer, Header, Static
 
 from groundstation.pipeline import PipelineError, Refused
 from groundstation.pipeline.fleet import FleetSession, OpenedFleet
+from groundstation.tui.guard import guarded, run_job
 from groundstation.tui.widgets.fleet_table import FleetMap, FleetTable, fleet_mark
 
-F = TypeVar("F", bound=Callable[..., Any])
 #: Seconds between redraws of the table and the map (2 Hz, as the single vehicle's map).
 REFRESH_S = 0.5
 #: Trail points kept per vehicle (at 2 Hz: ten minutes).
 TRAIL_POINTS = 1200
-
-
-def guarded(fn: F) -> F:
-    """Any exception of a handler becomes an error notification: the app never crashes on one."""
-
-    @functools.wraps(fn)
-    def wrapper(self: Any, *args: Any, **kw: Any) -> Any:
-        try:
-            return fn(self, *args, **kw)
-        except PipelineError as e:
-            self.error(str(e))
-        except Refused as e:
-            self.error(e.verdict.refusal())
-        except Exception as e:
-            self.error(f"{fn.__name__.removeprefix('action_')}: {type(e).__name__}: {e}")
-        return None
-
-    return wrapper  # type: ignore[return-value]
 
 
 class FleetScreen(Screen):
@@ -173,25 +154,7 @@ class FleetScreen(Screen):
 
     # -- actions ----------------------------------------------------------------------
     def _job(self, what: str, coro: Any) -> None:
-        async def job() -> None:
-            from groundstation.link.errors import LinkError
-
-            try:
-                msg = await coro
-            except Refused as e:
-                self.error(e.verdict.refusal())
-            except LinkError as e:
-                self.error(f"{what}: {e}")
-            except PipelineError as e:
-                self.error(str(e))
-            except Exception as e:  # anything from the link must not crash the app
-                self.error(f"{what} failed: {type(e).__name__}: {e}")
-            else:
-                if msg:
-                    self.app.notify(msg)
-            self.refresh_fleet()
-
-        self.run_worker(job(), group="fleet", exit_on_error=False)
+        run_job(self, what, coro, group="fleet", after=self.refresh_fleet)
 
     def _confirm(self, question: str, then: Callable[[], None], *, danger: bool = False,
                  refused: str = "not done") -> None:

@@ -17,11 +17,10 @@ land ask first. A replanning switch (in-flight replanning) belongs in
 
 from __future__ import annotations
 
-import functools
 import threading
 import time
 from collections.abc import Callable
-from typing import Any, TypeVar
+from typing import Any
 
 import numpy as np
 from textual import work
@@ -43,7 +42,7 @@ from textual.widgets import (
     TabPane,
 )
 
-from groundstation.pipeline import PipelineError, Refused, build, opening, planning
+from groundstation.pipeline import PipelineError, build, opening, planning
 from groundstation.pipeline.checks import (
     CONTROLLER_CHOICES,
     check_mission,
@@ -52,6 +51,7 @@ from groundstation.pipeline.checks import (
     run_verify,
 )
 from groundstation.tui import formatting as fm
+from groundstation.tui.guard import guarded, run_job
 from groundstation.tui.widgets import (
     CostTable,
     IntegerInput,
@@ -67,25 +67,6 @@ TRAIL_MAX = 5000
 #: The map and the side view follow the vehicle at 2 Hz (the panel and the alarms at 5 Hz):
 #: drawing them is the app's heaviest work, and the link shares its loop.
 MAP_PERIOD_S = 0.5
-F = TypeVar("F", bound=Callable[..., Any])
-
-
-def guarded(fn: F) -> F:
-    """Any exception of a handler becomes an error notification: the app never crashes on one."""
-
-    @functools.wraps(fn)
-    def wrapper(self: Any, *args: Any, **kw: Any) -> Any:
-        try:
-            return fn(self, *args, **kw)
-        except PipelineError as e:
-            self.error(str(e))
-        except Refused as e:
-            self.error(e.verdict.refusal())
-        except Exception as e:
-            self.error(f"{fn.__name__.removeprefix('action_')}: {type(e).__name__}: {e}")
-        return None
-
-    return wrapper  # type: ignore[return-value]
 
 
 class PlanProgress(Message):
@@ -608,25 +589,7 @@ class ScenarioScreen(Screen):
         return self.app.session  # type: ignore[attr-defined]
 
     def _vehicle_job(self, what: str, coro: Any) -> None:
-        async def job() -> None:
-            from groundstation.link.errors import LinkError
-
-            try:
-                msg = await coro
-            except Refused as e:
-                self.error(e.verdict.refusal())
-            except LinkError as e:
-                self.error(f"{what}: {e}")
-            except PipelineError as e:
-                self.error(str(e))
-            except Exception as e:  # anything from the link must not crash the app
-                self.error(f"{what} failed: {type(e).__name__}: {e}")
-            else:
-                if msg:
-                    self.app.notify(msg)
-            self.refresh_vehicle_panel()
-
-        self.run_worker(job(), group="vehicle", exit_on_error=False)
+        run_job(self, what, coro, group="vehicle", after=self.refresh_vehicle_panel)
 
     @guarded
     def action_connect(self) -> None:
