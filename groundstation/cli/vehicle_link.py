@@ -131,6 +131,14 @@ def _precheck(file: Path, src: Source, force: bool) -> None:
         raise JobFailed(f"{file}: {v.refusal()}; --force goes ahead anyway")
 
 
+def _estimate(src: Source) -> Any:
+    """The mission's flight time and energy (takeoff, climb, cruise, landing), as the app
+    shows them before upload (``groundstation.pipeline.energy``)."""
+    from groundstation.pipeline.energy import mission_energy
+
+    return mission_energy(src.check)
+
+
 def _warn_forced(file: Path, verdict: Any) -> None:
     """A forced verdict and the unchecked note (a mission of no known scenario) as warnings."""
     if verdict.stage == "upload" or not verdict.forced:
@@ -211,9 +219,12 @@ def upload_cmd(
     src = load_source(file, scenario=scenario, seed=seed, rally=rally, fence=fence, simplify=simplify,
                       end=end, frame=frame, speed=speed, force=force)
     _precheck(file, src, force)
+    estimate = _estimate(src)
 
     async def go() -> Any:
         async with await Vehicle.connect(connect, signing_key=key, timeout_s=timeout) as v:
+            if not json:  # once a vehicle answers: a bad option or no vehicle stays one line
+                typer.echo(f"upload: estimate {estimate.line()}", err=True)
             return await ops.upload(v, src.check, force=force, limits=limits, verify=not no_verify,
                                     progress=_progress(not json and sys.stderr.isatty()))
 
@@ -224,7 +235,8 @@ def upload_cmd(
     if json:
         emit_json({"file": str(file), "kind": src.kind, "checked": src.check.checked,
                    "forced": up.verdict.forced, "refused": up.verdict.reason,
-                   "notes": list(up.verdict.notes), "uploads": [asdict(r) for r in up.reports]})
+                   "notes": list(up.verdict.notes), "estimate": estimate.as_dict(),
+                   "uploads": [asdict(r) for r in up.reports]})
         return
     for r in up.reports:
         how = "verified by read-back" if r.verified else "not verified (--no-verify)"
@@ -408,6 +420,7 @@ def _fly(file: Path, *, connect: str | None, signing_key: str | None, no_verify:
     key = _key(signing_key)
     src = load_source(file, scenario=scenario, seed=seed, force=force, **build)
     _precheck(file, src, force)
+    estimate = _estimate(src)
     extra: list[Callable[[VehicleStatus], None]] = []
     tty = sys.stderr.isatty()
     total = len(src.mission.items)
@@ -452,6 +465,7 @@ def _fly(file: Path, *, connect: str | None, signing_key: str | None, no_verify:
             if not json:
                 what = f"uploading {total} items" if upload else f"checking the {total} items aboard"
                 typer.echo(f"fly: vehicle {v.system_id} found; {what}", err=True)
+                typer.echo(f"fly: estimate {estimate.line()}", err=True)
             if replan is not None:  # in-flight replanning beside the flight (issue 21)
                 from groundstation.replan.monitor import fly_replanning
 
@@ -494,7 +508,7 @@ def _fly(file: Path, *, connect: str | None, signing_key: str | None, no_verify:
     if json:
         d = asdict(rep)
         d.update(file=str(file), kind=src.kind, forced=any(v.forced for v in verdicts),
-                 notes=list(src.check.notes))
+                 notes=list(src.check.notes), estimate=estimate.as_dict())
         if replan is not None:
             d["replans"] = [{"outcome": r.outcome, "cause": r.cause, "reason": r.reason, "how": r.how,
                              "latency_wall_s": r.latency_wall_s, "latency_sim_s": r.latency_sim_s,

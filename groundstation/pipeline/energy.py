@@ -76,6 +76,20 @@ class EnergyEstimate:
     battery_pct: float
     phases: dict[str, tuple[float, float]]
 
+    def line(self) -> str:
+        """``1.1 min, 4.0 Wh (5.4% of a full battery): takeoff 3 s, cruise 51 s, landing 10 s``
+        (the CLI's words; the app formats the same figures for its panels)."""
+        if not math.isfinite(self.time_s):
+            return "no estimate (the mission's legs are unknown)"
+        head = (f"{self.time_s / 60:.1f} min, {self.energy_wh:.1f} Wh "
+                f"({self.battery_pct:.1f}% of a full battery)")
+        parts = [f"{k} {t:.0f} s" for k, (t, _) in self.phases.items() if t >= 0.5]
+        return head + (": " + ", ".join(parts) if parts else "")
+
+    def as_dict(self) -> dict[str, object]:
+        return {"time_s": self.time_s, "energy_wh": self.energy_wh, "battery_pct": self.battery_pct,
+                "phases": {k: {"time_s": t, "energy_wh": e} for k, (t, e) in self.phases.items()}}
+
 
 def leg_phases(points: np.ndarray, limits: VehicleLimits, *, speed_mps: float | None = None,
                takeoff: bool = True, landing: bool = True) -> list[tuple[str, float]]:

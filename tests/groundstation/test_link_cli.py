@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 import socket
 import sys
 
@@ -109,6 +110,10 @@ def test_path_file_is_checked_before_upload(vehicle, tmp_path, monkeypatch, caps
     assert len(emu.emulator.missions.items()) == 0, "nothing was uploaded"
     code, out, err = cli(monkeypatch, capsys, "upload", str(bad), "--connect", url, "--force", "--json")
     assert code == 0 and "warning" in err and json.loads(out)["forced"]
+    assert json.loads(out)["estimate"]["energy_wh"] > 0
+    code, _, err = cli(monkeypatch, capsys, "upload", str(bad), "--connect", url, "--force")
+    assert code == 0 and re.search(r"upload: estimate [\d.]+ min, [\d.]+ Wh \([\d.]+% of a full battery\): "
+                                   r"takeoff \d+ s", err), err
     assert len(emu.emulator.missions.items()) > 0
 
 
@@ -120,3 +125,6 @@ def test_fly_with_builtin_emulator_lands(tmp_path, monkeypatch, capsys):
     d = json.loads(out)
     assert d["outcome"] == "landed" and d["kind"] == "path" and d["upload"]["verified"]
     assert d["max_item"] == d["upload"]["count"] - 1
+    est = d["estimate"]  # the app's flight time and energy estimate, in the CLI too
+    assert 0 < est["time_s"] < 600 and est["energy_wh"] > 0 and 0 < est["battery_pct"] < 100
+    assert est["time_s"] == pytest.approx(sum(p["time_s"] for p in est["phases"].values()))
