@@ -196,12 +196,20 @@ class MissionClient:
                     raise
                 # Refused on MISSION_COUNT: the vehicle serves one transfer at a time and
                 # one is under way (see sitl.emulator.mission.MissionServer._busy).
-                whose = ("another ground station's" if attempt == 0
-                         else "our stalled first attempt or another ground station's")
+                if attempt == 0:
+                    raise MissionDeniedError(
+                        f"{name} upload refused: the vehicle is receiving another ground "
+                        f"station's {name} upload and did not take this one; its answer to "
+                        f"MISSION_COUNT {fsm.count}", e.code) from None
+                # our restart after a stall: the vehicle still serves the stalled transfer
+                # (our cancel was lost) or another station's; a list changes only when a
+                # transfer completes, and ours never will
                 raise MissionDeniedError(
-                    f"{name} upload refused: the vehicle is receiving {whose} {name} upload "
-                    f"and did not take this one; its answer to MISSION_COUNT {fsm.count}",
-                    e.code) from None
+                    f"{name} upload failed: our first attempt stalled on the link and the "
+                    f"vehicle refused the restart (it is still serving the stalled transfer, "
+                    f"or another ground station's); the vehicle keeps its previous {name} "
+                    f"unless that other upload completes; its answer to MISSION_COUNT "
+                    f"{fsm.count}", e.code) from None
             except (MissionTimeoutError, MissionCancelledError) as e:
                 retries += fsm.retries_used
                 if fsm.unconfirmed and verify:

@@ -24,6 +24,7 @@ from groundstation.link.errors import (
     CommandDeniedError,
     LinkLostError,
     MissionCancelledError,
+    MissionDeniedError,
     MissionInvalidError,
     MissionTimeoutError,
     NoVehicleError,
@@ -119,7 +120,9 @@ async def test_50_percent_loss_fails_clearly_and_keeps_previous_mission():
             for shim in (ep.incoming, ep.outgoing):
                 shim.drop, shim.duplicate, shim.reorder = 0.5, 0.1, 0.1
         t0 = time.monotonic()
-        with pytest.raises((MissionTimeoutError, MissionCancelledError)) as ei:
+        # timed out, cancelled, or (when our cancel of the stalled first attempt was lost
+        # too) the restart refused because the vehicle still serves that attempt
+        with pytest.raises((MissionTimeoutError, MissionCancelledError, MissionDeniedError)) as ei:
             await v.mission.upload(new)
         msg = str(ei.value)
         assert "upload" in msg and "keeps its previous mission" in msg, msg
