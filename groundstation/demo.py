@@ -157,12 +157,15 @@ def _run(out: Path, *, seed: int, cases: tuple[DemoCase, ...], budget: dict[str,
         for name, chk in checked:
             row = rep.cases[name]
             log(f"fly     {name}: built-in emulator, speedup {speedup:g} ...")
-            # generous (a loaded machine slows the emulator): a flight that takes 8x its
-            # estimated time (takeoff and landing included) plus a minute has gone wrong
-            timeout = 60.0 + 8.0 * float(row.get("estimate_s") or 600.0) / speedup
+            # A flight that takes 4x its estimated time (takeoff and landing included) plus
+            # a minute on the vehicle's own clock has gone wrong; judged on that clock, a
+            # loaded machine that slows the emulator does not make it a failure. The wall
+            # limit only bounds a pathological crawl (a stopped emulator is a lost link).
+            estimate = float(row.get("estimate_s") or 600.0)
             try:
                 fr = asyncio.run(_fly(chk, speedup=speedup, seed=seed, recorder=recorder,
-                                      timeout_s=timeout))
+                                      vehicle_timeout_s=60.0 + 4.0 * estimate,
+                                      timeout_s=600.0 + 50.0 * estimate / speedup))
             except Exception as e:  # a refusal or a link failure: one line in the report
                 rep.ok = False
                 msg = e.verdict.refusal() if hasattr(e, "verdict") else f"{type(e).__name__}: {e}"
@@ -180,7 +183,8 @@ def _run(out: Path, *, seed: int, cases: tuple[DemoCase, ...], budget: dict[str,
     return rep
 
 
-async def _fly(chk: Any, *, speedup: float, seed: int, recorder: Any, timeout_s: float) -> Any:
+async def _fly(chk: Any, *, speedup: float, seed: int, recorder: Any, timeout_s: float,
+               vehicle_timeout_s: float) -> Any:
     """Upload and fly ``chk`` on a built-in emulator, through the pipeline's gate."""
     from groundstation.link.vehicle import Vehicle
     from groundstation.pipeline import vehicle as ops
@@ -192,7 +196,8 @@ async def _fly(chk: Any, *, speedup: float, seed: int, recorder: Any, timeout_s:
             if recorder is not None:
                 recorder.log_mission(chk.mission, scenario=chk.scenario)
                 on_status = recorder.link_listener(scenario=chk.scenario)
-            return await ops.fly(v, chk, on_status=on_status, timeout_s=timeout_s)
+            return await ops.fly(v, chk, on_status=on_status, timeout_s=timeout_s,
+                                 vehicle_timeout_s=vehicle_timeout_s)
         finally:
             await v.close()
 

@@ -57,6 +57,7 @@ def format_status(s: VehicleStatus, total: int) -> str:
 async def fly(vehicle: Vehicle, items: Sequence[MissionItem], *, verify: bool = True,
               on_status: StatusCallback | None = None, stop: asyncio.Event | None = None,
               safe_mode: str = "rtl", timeout_s: float | None = None,
+              vehicle_timeout_s: float | None = None,
               upload_progress: Callable[[str, int, int], None] | None = None,
               upload: bool = True,
               before_arm: Callable[[], Awaitable[None]] | None = None,
@@ -68,7 +69,13 @@ async def fly(vehicle: Vehicle, items: Sequence[MissionItem], *, verify: bool = 
     safe_mode
         ``rtl`` or ``hold``: what ``stop`` leaves the vehicle doing.
     timeout_s
-        Give up waiting after this long (the vehicle keeps flying; outcome ``timeout``).
+        Give up waiting after this many wall seconds (the vehicle keeps flying; outcome
+        ``timeout``).
+    vehicle_timeout_s
+        Give up once the vehicle's own clock (``time_boot_ms``) has run this many seconds
+        since arming (outcome ``timeout``). This judges a flight by the vehicle's progress,
+        not ours: an emulator starved of CPU, or run at a speedup, keeps its simulated clock,
+        so "the flight takes too long" means the same on a loaded machine as on an idle one.
     upload
         False: ``items`` are aboard already (uploaded by the caller); they are not sent.
     before_arm
@@ -93,6 +100,7 @@ async def fly(vehicle: Vehicle, items: Sequence[MissionItem], *, verify: bool = 
     max_item = -1
     airborne = seen_total = False
     t_armed = math.inf
+    boot_armed = -1  # the vehicle's clock (ms) at the first reading after the arm ACK
     reboots = vehicle.telemetry.status.reboots
 
     def listen(s: VehicleStatus) -> None:
@@ -155,6 +163,14 @@ async def fly(vehicle: Vehicle, items: Sequence[MissionItem], *, verify: bool = 
                 return FlightReport(outcome="timeout", upload=upload_report, max_item=max_item,
                                     duration_s=time.monotonic() - t0,
                                     message=f"still flying after {timeout_s:g} s")
+            if vehicle_timeout_s is not None and s.boot_ms >= 0 and fresh:
+                if boot_armed < 0:
+                    boot_armed = s.boot_ms
+                elif (s.boot_ms - boot_armed) / 1000.0 > vehicle_timeout_s:
+                    return FlightReport(outcome="timeout", upload=upload_report, max_item=max_item,
+                                        duration_s=time.monotonic() - t0,
+                                        message=f"still flying after {vehicle_timeout_s:g} s "
+                                                "of the vehicle's clock")
             changed.clear()
             waiters = [w for w in (lost, stopper) if w is not None]
             tick = asyncio.ensure_future(changed.wait())

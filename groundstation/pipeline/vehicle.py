@@ -105,12 +105,15 @@ async def fly(vehicle: Any, check: MissionCheck, *, force: bool = False, limits:
               verify: bool = True, upload_mission: bool = True, progress: Progress | None = None,
               on_status: Any = None, stop: asyncio.Event | None = None, safe_mode: str = "rtl",
               timeout_s: float | None = None, on_verdict: Callable[[Verdict], None] | None = None,
-              mission_total: Callable[[], int] | None = None) -> Any:
+              mission_total: Callable[[], int] | None = None,
+              vehicle_timeout_s: float | None = None) -> Any:
     """Upload (gated), gate again before arming, fly and follow until landed.
 
     Returns the link's :class:`groundstation.link.flight.FlightReport`; ``on_verdict``
     sees each verdict (upload, start) as it is given; ``mission_total`` is the item
-    count the vehicle should hold when a replanner changes it in flight.
+    count the vehicle should hold when a replanner changes it in flight;
+    ``timeout_s`` is wall seconds, ``vehicle_timeout_s`` seconds of the vehicle's own
+    clock (see :func:`groundstation.link.flight.fly`).
     """
     from dataclasses import replace
 
@@ -132,7 +135,7 @@ async def fly(vehicle: Any, check: MissionCheck, *, force: bool = False, limits:
 
     rep = await follow(vehicle, check.mission.items, verify=verify, on_status=on_status, stop=stop,
                        safe_mode=safe_mode, timeout_s=timeout_s, upload=False, before_arm=gate_start,
-                       mission_total=mission_total)
+                       mission_total=mission_total, vehicle_timeout_s=vehicle_timeout_s)
     return replace(rep, upload=sent)
 
 

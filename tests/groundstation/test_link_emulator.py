@@ -212,6 +212,20 @@ async def test_fly_carries_a_mission_from_takeoff_to_landing():
     assert any("armed" in ln and "item" in ln for ln in lines)
 
 
+async def test_fly_vehicle_timeout_is_judged_on_the_vehicles_clock():
+    """``vehicle_timeout_s`` counts the vehicle's time_boot_ms since arming, not ours: the
+    flight is given up once the emulator's simulated clock has run that long."""
+    items = make_items(5)  # legs of ~200 m: far longer than 4 s of flight
+    async with vehicle_pair(speedup=4.0, timeouts=MissionTimeouts()) as (emu, v):
+        rep = await fly(v, items, vehicle_timeout_s=4.0, timeout_s=120)
+        t_sim = emu.status().sim_time_s
+        assert rep.outcome == "timeout", rep.message
+        assert "4 s of the vehicle's clock" in rep.message
+        assert emu.status().armed, "the vehicle flies on: only the watching stopped"
+        # armed at the start of the flight: the vehicle's clock ran at least the limit
+        assert t_sim >= 4.0, t_sim
+
+
 async def test_fly_stop_leaves_vehicle_in_rtl_and_says_so():
     items = make_items(5)
     stop = asyncio.Event()
