@@ -13,14 +13,17 @@ cleanly and leaves the vehicle to its own failsafe (RTL on link loss), which
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 from textual.app import App
 from textual.binding import Binding
 
 from groundstation.pipeline import PipelineError, opening
 from groundstation.pipeline.vehicle import VehicleSession
+
+T = TypeVar("T")
 
 
 class UavplanApp(App[None]):
@@ -151,13 +154,8 @@ class UavplanApp(App[None]):
         if against is None and cur is not None and opening.file_kind(ref) in ("path", "mission", "file") \
                 and not ref.endswith(".toml"):
             against = cur.scenario
-        try:
-            opened = opening.open_ref(ref, against=against)
-        except PipelineError as e:
-            self.notify(str(e), title="cannot open", severity="error", timeout=8)
-            return False
-        except Exception as e:  # never crash on a file
-            self.notify(f"{ref}: {type(e).__name__}: {e}", title="cannot open", severity="error", timeout=8)
+        opened = self._open_or_notify(ref, lambda: opening.open_ref(ref, against=against))
+        if opened is None:
             return False
         if cur is not None and opened.scenario is cur.scenario and opened.result is not None:
             label = cur.add_result(opened.result, label=opened.label, mission=opened.mission)
@@ -179,19 +177,25 @@ class UavplanApp(App[None]):
         from groundstation.pipeline.fleet import open_fleet_plan
         from groundstation.tui.screens.fleet import FleetScreen
 
-        try:
-            op = open_fleet_plan(ref)
-        except PipelineError as e:
-            self.notify(str(e), title="cannot open", severity="error", timeout=8)
-            return False
-        except Exception as e:  # never crash on a file
-            self.notify(f"{ref}: {type(e).__name__}: {e}", title="cannot open", severity="error", timeout=8)
+        op = self._open_or_notify(ref, lambda: open_fleet_plan(ref))
+        if op is None:
             return False
         while len(self.screen_stack) > 2:
             self.pop_screen()
         s = self.session
         self.push_screen(FleetScreen(op, url=s.requested_url, speedup=s.speedup, seed=s.seed))
         return True
+
+    def _open_or_notify(self, ref: str, opener: Callable[[], T]) -> T | None:
+        """``opener()``, or None after a "cannot open" notice: the pipeline's own line for
+        bad input, the exception's type and text for anything else (never a crash on a file)."""
+        try:
+            return opener()
+        except PipelineError as e:
+            self.notify(str(e), title="cannot open", severity="error", timeout=8)
+        except Exception as e:
+            self.notify(f"{ref}: {type(e).__name__}: {e}", title="cannot open", severity="error", timeout=8)
+        return None
 
     def action_open_file(self) -> None:
         from groundstation.tui.screens.dialogs import PromptScreen

@@ -203,12 +203,15 @@ async def test_bad_files_show_error_notifications(tmp_path):
     bad.write_text("not a mission\n")
     broken = tmp_path / "broken.json"
     broken.write_text('{"waypoints": [[0, 0]]}')
+    from missions.fleetfile import PLAN_KIND
+    fleet = tmp_path / "fleet.json"  # a fleet plan by its kind, with no vehicles
+    fleet.write_text('{"kind": "%s", "vehicles": 3}' % PLAN_KIND)
     app = UavplanApp([str(bad)])
     async with app.run_test(size=SIZE) as pilot:
         await pilot.pause()
         assert isinstance(app.screen, StartScreen)
         assert any("bad.waypoints" in e for e in errors(app))
-        for name in (str(tmp_path / "missing.plan"), str(broken), "nosuchscenario"):
+        for name in (str(tmp_path / "missing.plan"), str(broken), "nosuchscenario", str(fleet)):
             await pilot.press("o")
             assert isinstance(app.screen, PromptScreen)
             app.screen.query_one("#prompt-input").value = name
@@ -219,6 +222,7 @@ async def test_bad_files_show_error_notifications(tmp_path):
         assert any("missing.plan" in e for e in errs)
         assert any("broken.json" in e and "waypoints" in e for e in errs)
         assert any("nosuchscenario" in e for e in errs)
+        assert any("fleet.json" in e for e in errs), errs
         # actions without a path are errors, not crashes
         app.open_ref("env1")
         await pilot.pause()
