@@ -76,15 +76,23 @@ class EnergyEstimate:
     battery_pct: float
     phases: dict[str, tuple[float, float]]
 
-    def line(self) -> str:
-        """``1.1 min, 4.0 Wh (5.4% of a full battery): takeoff 3 s, cruise 51 s, landing 10 s``
-        (the CLI's words; the app formats the same figures for its panels)."""
+    def summary(self) -> str:
+        """``1.1 min, 4.0 Wh (5.4% of a full battery)``."""
         if not math.isfinite(self.time_s):
             return "no estimate (the mission's legs are unknown)"
-        head = (f"{self.time_s / 60:.1f} min, {self.energy_wh:.1f} Wh "
+        return (f"{self.time_s / 60:.1f} min, {self.energy_wh:.1f} Wh "
                 f"({self.battery_pct:.1f}% of a full battery)")
-        parts = [f"{k} {t:.0f} s" for k, (t, _) in self.phases.items() if t >= 0.5]
-        return head + (": " + ", ".join(parts) if parts else "")
+
+    def phase_text(self) -> str:
+        """``takeoff 3 s, cruise 51 s, landing 10 s`` (phases under half a second left out;
+        empty when the legs are unknown)."""
+        return ", ".join(f"{k} {t:.0f} s" for k, (t, _) in self.phases.items() if t >= 0.5)
+
+    def line(self) -> str:
+        """``1.1 min, 4.0 Wh (5.4% of a full battery): takeoff 3 s, cruise 51 s, landing 10 s``:
+        the words of the CLI and of the app's panels (both format the estimate only here)."""
+        phases = self.phase_text() if math.isfinite(self.time_s) else ""
+        return self.summary() + (": " + phases if phases else "")
 
     def as_dict(self) -> dict[str, object]:
         return {"time_s": self.time_s, "energy_wh": self.energy_wh, "battery_pct": self.battery_pct,

@@ -773,21 +773,18 @@ def cursor_short(scenario: Scenario, xy: ArrayLike) -> str:
 
 
 def energy_text(est: Any) -> str:
-    """``1.13 min, 4.17 Wh (5.6% battery)`` of a
-    :class:`groundstation.pipeline.energy.EnergyEstimate`."""
+    """``1.1 min, 4.0 Wh (5.4% of a full battery)`` of a
+    :class:`groundstation.pipeline.energy.EnergyEstimate`: the CLI's words."""
     if est is None or not math.isfinite(est.time_s):
         return "no estimate"
-    return (f"{fmt_num(est.time_s / 60, 3)} min, {fmt_num(est.energy_wh, 3)} Wh "
-            f"({fmt_num(est.battery_pct, 2)}% battery)")
+    return str(est.summary())
 
 
 def energy_phases(est: Any) -> str:
-    """``takeoff 0:03, climb 0:00, cruise 0:51, landing 0:10`` (empty when unknown)."""
-    from groundstation.console_state import fmt_duration
-
-    if est is None or not est.phases:
+    """``takeoff 3 s, cruise 51 s, landing 10 s`` (empty when unknown): the CLI's words."""
+    if est is None or not math.isfinite(est.time_s):
         return ""
-    return ", ".join(f"{k} {fmt_duration(t)}" for k, (t, _) in est.phases.items())
+    return str(est.phase_text())
 
 
 def flown_text(flight: Any, est: Any = None) -> str:

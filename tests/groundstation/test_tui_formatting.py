@@ -349,8 +349,10 @@ def test_cursor_readout_energy_and_flown_texts():
     est = EnergyEstimate(time_s=64.7, energy_wh=3.99, battery_pct=5.39,
                          phases={"takeoff": (3.3, 0.2), "climb": (0.0, 0.0), "cruise": (51.4, 3.2),
                                  "landing": (10.0, 0.6)})
-    assert fm.energy_text(est) == "1.08 min, 3.99 Wh (5.4% battery)"
-    assert fm.energy_phases(est) == "takeoff 0:03, climb 0:00, cruise 0:51, landing 0:10"
+    # the app's words are the CLI's (EnergyEstimate.line): one formatter
+    assert fm.energy_text(est) == "1.1 min, 4.0 Wh (5.4% of a full battery)"
+    assert fm.energy_phases(est) == "takeoff 3 s, cruise 51 s, landing 10 s"
+    assert est.line() == f"{fm.energy_text(est)}: {fm.energy_phases(est)}"
     flown = FlightRecord(armed_s=67.8, in_air_s=66.0, energy_wh=4.18, used_pct=6.0)
     assert fm.flown_text(flown, est) == ("flown 1:08 armed, 4.18 Wh (6% battery); estimated 1:05, 3.99 Wh: "
                                          "estimate/flown time 0.95, energy 0.95")
