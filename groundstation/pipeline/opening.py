@@ -253,11 +253,13 @@ def catalogue(files: list[str] | tuple[str, ...] = ()) -> list[Entry]:
     import tomllib
     from importlib import resources
 
+    from groundstation.pipeline.fleet import is_fleet_plan_file
     from missions.scenarios import DATA, scenario_names
 
     out: list[Entry] = []
     for f in files:
-        kind = "scenario" if f in scenario_names() else file_kind(f)
+        kind = ("scenario" if f in scenario_names()
+                else "fleet plan" if is_fleet_plan_file(f) else file_kind(f))
         out.append(Entry(ref=f, title=Path(f).name if kind != "scenario" or "/" in f else f,
                          description=f"{kind} file from the command line: {f}", kind=kind))
     root = resources.files("missions") / DATA

@@ -203,9 +203,11 @@ async def test_bad_files_show_error_notifications(tmp_path):
     bad.write_text("not a mission\n")
     broken = tmp_path / "broken.json"
     broken.write_text('{"waypoints": [[0, 0]]}')
+    import json
+
     from missions.fleetfile import PLAN_KIND
     fleet = tmp_path / "fleet.json"  # a fleet plan by its kind, with no vehicles
-    fleet.write_text('{"kind": "%s", "vehicles": 3}' % PLAN_KIND)
+    fleet.write_text(json.dumps({"kind": PLAN_KIND, "vehicles": 3}))
     app = UavplanApp([str(bad)])
     async with app.run_test(size=SIZE) as pilot:
         await pilot.pause()
