@@ -30,9 +30,39 @@ from planners.scenario import Home, TimedZone
 FloatArray = NDArray[np.float64]
 
 
+#: Prediction models of a track (:attr:`Knowledge.prediction`, ``ReplanParams.prediction``)
+PREDICTIONS = ("ctrv", "cv")
+#: Reports a course's turn rate is fitted over (vehicle seconds): 1 s, five ADS-B reports
+#: at 5 Hz; longer windows smear an ellipse's changing curvature (the turn rate of Env 4's
+#: obstacles changes 3-fold around their ellipses).
+TURN_WINDOW_S = 1.0
+#: Reports kept per track (vehicle seconds): 60 s, a few of Env 4's 10-15 s vertical periods.
+HISTORY_S = 60.0
+#: Fastest turn rate believed (rad/s): a standard-rate turn is 0.05 rad/s, a multicopter's
+#: tightest at 3 m/s about 1 rad/s; a fit beyond that is noise.
+MAX_TURN_RATE_RPS = 1.0
+
+
 @dataclass(frozen=True, kw_only=True)
 class Track:
-    """One ADS-B target: where it was, how it moved, when that was (vehicle clock)."""
+    """One ADS-B target: where it was, how it moved, when that was (vehicle clock).
+
+    ``model`` ``"ctrv"`` (the default) predicts with the constant turn rate and velocity
+    model (CTRV): horizontal speed and turn rate ``turn_rate_rps`` (fitted to the last
+    reports' courses by :class:`Knowledge`) held constant, so the target moves on a circle
+    of radius ``|v| / omega``; ``"cv"`` on a straight line (constant velocity). Vertically
+    both extrapolate the climb rate linearly, clipped to ``z_bounds``: the altitudes the
+    track was seen in, once it has been seen turning back both from a climb and from a
+    descent (an oscillating target stays in its envelope; a climbing one is not clipped).
+
+    References
+    ----------
+    R. Schubert, E. Richter, G. Wanielik, "Comparison and evaluation of advanced motion
+    models for vehicle tracking", Proc. 11th Int. Conf. on Information Fusion, 2008 (CTRV,
+    eq. for the constant-turn state transition); X. R. Li, V. P. Jilkov, "Survey of
+    maneuvering target tracking. Part I: dynamic models", IEEE Trans. AES 39(4), 2003
+    (coordinated turn, section V).
+    """
 
     icao: int
     callsign: str
@@ -40,11 +70,26 @@ class Track:
     vel: FloatArray  # (3,) m/s
     sim_s: float  # vehicle clock at reception
     wall_s: float
+    turn_rate_rps: float = 0.0  # course rate, counter-clockwise positive (ENU)
+    z_bounds: tuple[float, float] = (-math.inf, math.inf)
+    model: str = "ctrv"
 
     def predict(self, sim_s: float | FloatArray) -> FloatArray:
-        """Linear extrapolation to vehicle time(s) ``sim_s``: shape ``shape(sim_s) + (3,)``."""
+        """Position at vehicle time(s) ``sim_s``: shape ``shape(sim_s) + (3,)``."""
         dt = np.asarray(sim_s, dtype=float) - self.sim_s
-        return self.pos + dt[..., None] * self.vel
+        w = self.turn_rate_rps if self.model == "ctrv" else 0.0
+        vx, vy, vz = (float(v) for v in self.vel)
+        if abs(w) < 1e-4:  # the circle's limit: a straight line
+            dx, dy = vx * dt, vy * dt
+        else:
+            # CTRV (Schubert et al. 2008): course phi(t) = phi0 + w t at constant speed,
+            # x = x0 + v / w (sin(phi0 + w t) - sin phi0), y = y0 + v / w (cos phi0 - cos(phi0 + w t));
+            # with (vx, vy) = v (cos phi0, sin phi0) this is the rotation of the velocity
+            s, c = np.sin(w * dt), np.cos(w * dt)
+            dx = (vx * s - vy * (1.0 - c)) / w
+            dy = (vy * s + vx * (1.0 - c)) / w
+        z = np.clip(self.pos[2] + vz * dt, self.z_bounds[0], self.z_bounds[1])
+        return np.stack([self.pos[0] + dx, self.pos[1] + dy, z], axis=-1)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -92,9 +137,13 @@ def parse_zone(text: str, home: Home) -> tuple[int, TimedZone | None] | None:
 
 @dataclass
 class Knowledge:
-    """Tracks, zones and the vehicle's clock, from received messages only."""
+    """Tracks, zones and the vehicle's clock, from received messages only.
+
+    ``prediction``: the tracks' motion model (:data:`PREDICTIONS`; :class:`Track`).
+    """
 
     home: Home
+    prediction: str = "ctrv"
     tracks: dict[int, Track] = field(default_factory=dict)
     zones: dict[int, KnownZone] = field(default_factory=dict)
     learned: list[Learned] = field(default_factory=list)
@@ -103,6 +152,12 @@ class Knowledge:
     _boot_s: float = math.nan
     _boot_wall: float = math.nan
     _rate: float = 1.0
+    #: per track, the reports of the last HISTORY_S: rows (sim_s, course rad, z m, climb m/s)
+    _history: dict[int, list[tuple[float, float, float, float]]] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if self.prediction not in PREDICTIONS:
+            raise ValueError(f"prediction must be one of {', '.join(PREDICTIONS)}, got {self.prediction!r}")
 
     # -- the vehicle's clock ----------------------------------------------------------
     def clock(self, boot_ms: int, wall_s: float) -> None:
@@ -150,13 +205,41 @@ class Knowledge:
         sim = self.sim_now(wall_s)
         cs = m.callsign.decode("ascii", "replace") if isinstance(m.callsign, bytes) else str(m.callsign)
         new = m.ICAO_address not in self.tracks
+        turn, zb = self._fit(int(m.ICAO_address), sim, pos, vel)
         self.tracks[m.ICAO_address] = Track(icao=int(m.ICAO_address), callsign=cs.rstrip("\x00"),
-                                            pos=pos, vel=vel, sim_s=sim, wall_s=wall_s)
+                                            pos=pos, vel=vel, sim_s=sim, wall_s=wall_s, turn_rate_rps=turn,
+                                            z_bounds=zb, model=self.prediction)
         if new:
             self.learned.append(Learned(wall_s, sim, "traffic", int(m.ICAO_address)))
             self.version += 1
             return "traffic"
         return None
+
+    def _fit(self, icao: int, sim: float, pos: FloatArray, vel: FloatArray) -> tuple[float, tuple[float, float]]:
+        """The track's turn rate (least-squares slope of its unwrapped course over the last
+        TURN_WINDOW_S, at least its last three reports) and its vertical envelope."""
+        h = self._history.setdefault(icao, [])
+        if h and sim < h[-1][0]:  # the clock went back (a new boot): start over
+            h.clear()
+        h.append((sim, math.atan2(float(vel[1]), float(vel[0])), float(pos[2]), float(vel[2])))
+        while h and h[0][0] < sim - HISTORY_S:
+            h.pop(0)
+        a = np.asarray(h, dtype=float)
+        turn = 0.0
+        recent = a[a[:, 0] >= sim - TURN_WINDOW_S - 1e-9]
+        if len(recent) < 3:
+            recent = a[-3:]
+        if len(recent) >= 2 and float(np.hypot(vel[0], vel[1])) > 0.5 and np.ptp(recent[:, 0]) > 1e-6:
+            t = recent[:, 0] - recent[-1, 0]
+            phi = np.unwrap(recent[:, 1])
+            turn = float(np.clip(np.polyfit(t, phi, 1)[0], -MAX_TURN_RATE_RPS, MAX_TURN_RATE_RPS))
+        # the vertical envelope, once the track turned back from a climb and from a descent
+        sgn = np.sign(np.where(np.abs(a[:, 3]) < 0.05, 0.0, a[:, 3]))
+        sgn = sgn[sgn != 0]
+        turns = sgn[1:] - sgn[:-1]
+        if (turns < 0).any() and (turns > 0).any():
+            return turn, (float(a[:, 2].min()), float(a[:, 2].max()))
+        return turn, (-math.inf, math.inf)
 
     def _zone(self, ident: int, zone: TimedZone | None, wall_s: float) -> str | None:
         sim = self.sim_now(wall_s)
@@ -177,3 +260,4 @@ class Knowledge:
         """Drop tracks not heard for ``max_age_s`` wall seconds (out of receiver range)."""
         for k in [k for k, tr in self.tracks.items() if wall_s - tr.wall_s > max_age_s]:
             del self.tracks[k]
+            self._history.pop(k, None)

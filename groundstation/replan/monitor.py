@@ -112,7 +112,7 @@ class ReplanMonitor:
         self.params = params or ReplanParams()
         self.rng = rng
         self.on_record = on_record
-        self.knowledge = Knowledge(home=scenario.home)
+        self.knowledge = Knowledge(home=scenario.home, prediction=self.params.prediction)
         self.route: Route = route_of(self.static, mission)
         self.records: list[ReplanRecord] = []
         self.holding = False

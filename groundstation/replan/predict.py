@@ -9,11 +9,12 @@ horizontal length at cruise speed and its climb or descent at the climb / descen
 * every known zone, inflated by ``margin_m``: a cylinder below its top plus the margin,
   a radar sphere; along the whole route (a zone stands where it was announced, so its
   conflict is certain however far ahead: acted on when it is learned);
-* every track, up to the horizon, extrapolated linearly with its velocity to the time
-  the vehicle gets there, inside ``traffic_radius_m + margin_m + margin_growth_mps * age``, where
-  ``age`` is how far the extrapolation reaches beyond the track's last report: a
-  moving obstacle that turns (Env 4's ellipses) leaves its straight line, more the
-  further ahead one looks.
+* every track, up to the horizon, predicted to the time the vehicle gets there
+  (:meth:`groundstation.replan.knowledge.Track.predict`: constant turn rate and
+  velocity, CTRV, by default; ``prediction="cv"`` for straight lines), inside
+  ``traffic_radius_m + margin_m + margin_growth_mps * age``, where ``age`` is how far the
+  prediction reaches beyond the track's last report: a moving obstacle that changes its
+  turn (Env 4's ellipses) leaves the predicted circle, more the further ahead one looks.
 """
 
 from __future__ import annotations
@@ -48,10 +49,20 @@ class ReplanParams:
         Clearance added to every known zone and track: 3 m (the emulator's violation
         limit of 1 m plus 2 m of GNSS and tracking error).
     margin_growth_mps
-        Growth of a track's margin per second of extrapolation: 1.5 m/s. A target on
-        Env 4's ellipses (3 m/s on a 15 m radius, 0.6 m/s^2 centripetal) leaves its
-        tangent by 0.3 t^2 m: within 1.5 t for the 5 s that matter before the next
-        reports correct the line.
+        Growth of a track's margin per second of prediction: 1.5 m/s. Over Env 4's
+        ellipses (the emulator's 5 Hz reports, random phases; measured by
+        ``tests/groundstation/test_replan_predict.py``) the CTRV prediction's error has a
+        95th percentile of 2.4, 6.8, 10.6, 12.5, 15.4 and 18.5 m at 2, 4, 6, 8, 10 and
+        12 s ahead: within 3 m + 1.5 m/s t all the way to the 12 s horizon. The
+        straight line's is 2.6, 7.9, 13.7, 20.8, 29.5 and 39.3 m: outside it from 6 s
+        on (the conflicts it predicts there are mostly spurious, and the real ones
+        appear late).
+    prediction
+        The tracks' motion model: ``"ctrv"`` (constant turn rate and velocity, the
+        turn rate fitted to the last second of reports, the climb clipped to the
+        altitudes seen once the target has turned back both ways; Schubert et al. 2008,
+        :class:`groundstation.replan.knowledge.Track`) or ``"cv"`` (constant velocity,
+        straight lines).
     traffic_radius_m
         Size assumed for an ADS-B target (ADS-B carries none): 8 m, Env 4's largest.
     lead_s
@@ -102,6 +113,7 @@ class ReplanParams:
     horizon_s: float = 12.0
     margin_m: float = 3.0
     margin_growth_mps: float = 1.5
+    prediction: str = "ctrv"
     traffic_radius_m: float = 8.0
     lead_s: float = 2.0
     expected_latency_s: float = 0.6
@@ -134,6 +146,10 @@ class ReplanParams:
             raise ValueError("terrain_iterations and fpapf_iterations must be >= 1, fpapf_pop >= 2")
         if not (math.isfinite(self.fpapf_step_m) and self.fpapf_step_m > 0):
             raise ValueError("fpapf_step_m must be > 0")
+        from groundstation.replan.knowledge import PREDICTIONS
+
+        if self.prediction not in PREDICTIONS:
+            raise ValueError(f"prediction must be one of {', '.join(PREDICTIONS)}, got {self.prediction!r}")
 
 
 @dataclass(frozen=True, kw_only=True)

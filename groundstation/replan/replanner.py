@@ -97,14 +97,34 @@ def gate_scenario(static: Scenario, knowledge: Knowledge) -> Scenario:
 
 
 def track_as_moving(track: Track, t0_sim: float, radius_m: float) -> MovingObstacle:
-    """A track's straight line from vehicle time ``t0_sim`` on as one of the planners'
-    moving spheres (``MovingObstacle``, planner time 0 = ``t0_sim``): a circle so slow
-    (period ``_LINE_PERIOD_S``) that it leaves its tangent by ``|v| w t^2 / 2``, 4 cm
-    after 20 s at 3 m/s, and a vertical sine as slow for the climb rate."""
+    """A track's predicted motion from vehicle time ``t0_sim`` on as one of the planners'
+    moving spheres (``MovingObstacle``, planner time 0 = ``t0_sim``).
+
+    A turning track (CTRV, :meth:`Track.predict`) is the circle it is predicted on: radius
+    ``|v| / |omega|``, period ``2 pi / |omega|`` (a clockwise turn as a negative second
+    semi-axis). A straight one is a circle so slow (period ``_LINE_PERIOD_S``) that it
+    leaves its tangent by ``|v| w t^2 / 2``, 4 cm after 20 s at 3 m/s. The climb rate is a
+    vertical sine as slow (the planners' vertical motion; the candidate's conflict check
+    uses the track's own prediction, clipped to its envelope)."""
     p0 = track.predict(t0_sim)
     vx, vy, vz = (float(v) for v in track.vel)
-    w = 2 * math.pi / _LINE_PERIOD_S
+    turn = track.turn_rate_rps if track.model == "ctrv" else 0.0
     vh = math.hypot(vx, vy)
+    if abs(turn) >= 2 * math.pi / _LINE_PERIOD_S * 10 and vh > 1e-9:
+        # the velocity at t0 (rotated by the turn since the report)
+        a = turn * (t0_sim - track.sim_s)
+        ux, uy = vx * math.cos(a) - vy * math.sin(a), vx * math.sin(a) + vy * math.cos(a)
+        w, big_r = abs(turn), vh / abs(turn)
+        sgn = 1.0 if turn > 0 else -1.0
+        # x = cx + R cos(w t + th), y = cy + sgn R sin(w t + th): velocity R w (-sin th, sgn cos th) = u
+        th = math.atan2(-ux, sgn * uy)
+        period = 2 * math.pi / w
+        return MovingObstacle(center=(float(p0[0]) - big_r * math.cos(th), float(p0[1]) - sgn * big_r * math.sin(th),
+                                      float(p0[2])),
+                              semi_axes=(big_r, sgn * big_r), period_s=period, radius=float(radius_m), phase=th,
+                              vertical_amplitude=abs(vz) / (2 * math.pi / _LINE_PERIOD_S),
+                              vertical_period_s=_LINE_PERIOD_S, phase_z=0.0 if vz >= 0 else math.pi)
+    w = 2 * math.pi / _LINE_PERIOD_S
     # x = cx + R cos(w t + th), y = cy + R sin(w t + th): velocity R w (-sin th, cos th) = v
     th = math.atan2(-vx, vy) if vh > 1e-9 else 0.0
     big_r = vh / w
