@@ -258,7 +258,7 @@ def scenario_from_dict(d: Mapping[str, Any], *, source: str = "",
         terrain=terrain, obstacles=tuple(obstacles), radars=tuple(radars),
         moving_obstacles=tuple(moving), timed_zones=zones, prisms=prisms, no_fly_zones=no_fly,
         altitude=altitude, cost=cost, vehicle=vehicle,
-        source=source or None,
+        source=source or None, fleet=d.get("fleet"),
     )
     _check_endpoints(ctx, sc)
     return sc
@@ -543,6 +543,8 @@ def scenario_to_dict(sc: Scenario) -> dict[str, Any]:
     d["cost"] = {k: (list(v) if isinstance(v, tuple) else v)
                  for k, v in dataclasses.asdict(sc.cost).items()}
     d["vehicle"] = dataclasses.asdict(sc.vehicle)
+    if sc.fleet is not None:
+        d["fleet"] = sc.fleet
     return d
 
 

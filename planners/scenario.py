@@ -9,8 +9,10 @@ this dataclass. Vectorized geometric queries on a scenario live in
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
 from functools import cached_property
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -312,6 +314,9 @@ class Scenario:
     cost: CostParams = field(default_factory=CostParams)
     vehicle: VehicleLimits = field(default_factory=VehicleLimits)
     source: str | None = None  # file it came from, for messages only
+    #: the document's ``[fleet]`` table as checked (issue 23; ``missions.fleetfile`` reads
+    #: it): carried so that the scenario written back keeps it; planners ignore it
+    fleet: Mapping[str, Any] | None = None
 
     # -- cached array views for vectorized geometry ---------------------------------
     @cached_property

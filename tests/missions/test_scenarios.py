@@ -42,6 +42,36 @@ def test_bundled_load_and_roundtrip(name):
     assert scenario_to_dict(via_json) == scenario_to_dict(sc)
 
 
+def test_a_fleet_table_survives_the_round_trip():
+    """``scenario show`` writes the scenario back with its ``[fleet]`` table (issue 23)."""
+    from missions.fleetfile import scenario_fleet
+    from missions.scenarios import _Ctx
+
+    text = MINIMAL + """
+[fleet]
+strategy = "delay"
+
+[[fleet.vehicle]]
+name = "east"
+start = [5, 50, 10]
+goal = [95, 50, 10]
+
+[[fleet.vehicle]]
+name = "west"
+sysid = 7
+start = [95, 60, 10]
+goal = [5, 60, 10]
+launch_s = 2.5
+"""
+    sc = loads(text)
+    for again in (loads(dumps(sc)), scenario_from_dict(json.loads(json.dumps(scenario_to_dict(sc))))):
+        assert scenario_to_dict(again) == scenario_to_dict(sc)
+        spec = scenario_fleet(_Ctx("t"), scenario_to_dict(again))
+        assert [(v.name, v.sysid, v.launch_s) for v in spec.vehicles] == [("east", 1, 0.0), ("west", 7, 2.5)]
+        assert spec.strategy == "delay"
+    assert "fleet" not in scenario_to_dict(loads(MINIMAL))
+
+
 def test_paper_counts_and_tables():
     m1, m2 = load_scenario("map1"), load_scenario("map2")
     assert (len(m1.terrain.peaks), len(m1.radars)) == (9, 3)
