@@ -93,6 +93,12 @@ from numpy.typing import NDArray
 
 from planners import prisms
 from planners.obstacle_planners._field import ObstacleField, path_clearance
+from planners.obstacle_planners._near import (
+    NearCylinders,
+    cylinder_table,
+    free_run_steps,
+    near_cylinders,
+)
 from planners.obstacle_planners._rollout import Termination, default_termination, finish, rollout
 from planners.obstacle_planners._shortcut import shortcut
 from planners.plan import register_planner
@@ -222,6 +228,11 @@ def gaussian_repulsion(rho: FloatArray, away: FloatArray, active: NDArray[np.boo
     return np.sum(mag[..., None] * away, axis=-2)
 
 
+def _scale3(v: FloatArray, limit: float) -> FloatArray:
+    """``_bound_norm`` of one vector (3,), without the array machinery."""
+    return v * min(1.0, limit / max(math.sqrt(float(v @ v)), 1e-12))
+
+
 def _bound_norm(v: FloatArray, limit: float) -> FloatArray:
     """Scale vectors (..., 3) down to at most ``limit`` long."""
     n = np.sqrt(np.einsum("...i,...i->...", v, v))[..., None]
@@ -238,8 +249,9 @@ class _Stepper:
         self.guarded = 0
         self.near = field_
         closed = p.free_space_closed_form
-        if closed is None:
-            closed = field_.index is not None and not field_.moving
+        if closed is None:  # prisms: a free step would not see them
+            closed = (field_.index is not None and not field_.moving
+                      and prisms.prism_set(field_.scenario) is None)
         self.closed_form = bool(closed)
         # cylinders further than this from q_t cannot act on one step: candidates stay
         # within reach_m, P_k vanishes beyond the margin, the repulsion beyond zeta
@@ -250,6 +262,11 @@ class _Stepper:
         self.best = math.inf
         self.best_at = 0  # step of the last 1 m of progress
         self.escape_reach = p.escape_reach_m
+        # large static cylinder fields: the step's queries on flat arrays of the nearby
+        # cylinders (planners.obstacle_planners._near), the same answers at less overhead
+        self.fast = (field_.index is not None and not field_.moving
+                     and prisms.prism_set(field_.scenario) is None)
+        self.table = cylinder_table(field_.index) if self.fast and field_.index is not None else None
 
     def penalty(self, x: FloatArray, q: FloatArray, t: float, near: ObstacleField | None = None) -> FloatArray:
         """sum_k P_k at candidates x (m, 3) and at the middle of the legs q -> x."""
@@ -338,6 +355,8 @@ class _Stepper:
             self.escape_reach = self.p.escape_reach_m
         elif k - self.best_at >= self.p.escape_window and self.escapes < self.p.max_escapes:
             return self.escape(q, t, k)
+        if self.fast:
+            return self.fast_step(q)
         self.near = self.f.near(q, self.near_radius)
         if self.closed_form and not self.near.radii.size and not self.tabu_near(q):
             return self.free_step(q)
@@ -347,6 +366,80 @@ class _Stepper:
             g_best = self.pso(q_apf, q, t)
         q_next = self.p.alpha * q_apf + (1.0 - self.p.alpha) * g_best
         return self.guard(q, t, q_next, g_best)
+
+    # -- large static cylinder fields: the same step on the nearby cylinders' arrays ---------
+    def fast_step(self, q: FloatArray) -> FloatArray:
+        """``__call__``'s step with the queries of ``planners.obstacle_planners._near``.
+
+        Two certificates skip exact tests whose answer they imply: a candidate and its
+        leg's middle at least ``safety_margin_m`` from every wall horizontally carry no
+        penalty (the 3-D distance is at least the horizontal one), and a leg whose middle
+        is more than half its length from every wall horizontally meets no cylinder."""
+        p, f = self.p, self.f
+        assert f.index is not None and self.table is not None
+        near = near_cylinders(f.index, self.table, q, self.near_radius)
+        if self.closed_form and not near.size and not self.tabu_near(q):
+            return self.free_step(q)
+        force = p.k_att * (self.goal - q)
+        if near.size:
+            force = force + near.repulsion(q, k_rep=p.k_rep, zeta=p.influence_m, sigma=p.sigma)
+        q_apf = f.clip(q + _scale3(force, p.max_step_m))
+        g_best = None
+        if self.closed_form:
+            x = q + _scale3(self.goal - q, p.reach_m)
+            if np.array_equal(f.clip(x), x):  # else the bounds cut the ball
+                self.nfev += 1
+                if not self.tabu and (not near.size or near.wall_distance(
+                        np.stack([x, 0.5 * (x + q)])).min() >= p.safety_margin_m):
+                    g_best = x
+                elif float(self.fast_penalty(x[None], q, near)[0]) == 0.0:
+                    g_best = x
+        if g_best is None:
+            g_best = self.fast_pso(q_apf, q, near)
+        q_next = p.alpha * q_apf + (1.0 - p.alpha) * g_best
+        d = q_next - q
+        if not near.size or near.wall_distance((q + 0.5 * d)[None]).min() > 0.5 * math.sqrt(float(d @ d)):
+            return q_next
+        cands = np.stack([q_next, g_best, q + 0.5 * (g_best - q), q + 0.25 * (g_best - q)])
+        i = near.first_clear(q, cands)
+        self.guarded += i != 0
+        return q if i < 0 else cands[i]
+
+    def fast_penalty(self, x: FloatArray, q: FloatArray, near: NearCylinders) -> FloatArray:
+        p = self.p
+        tabu = np.asarray(self.tabu) if self.tabu else None
+        return near.penalty(x, q, margin_m=p.safety_margin_m, per_m=p.penalty_per_m,
+                            collision=p.collision_penalty, tabu=tabu, tabu_m=p.tabu_radius_m)
+
+    def fast_pso(self, center: FloatArray, q: FloatArray, near: NearCylinders) -> FloatArray:
+        """``pso`` on the nearby cylinders: the same swarm, the same random numbers (drawn
+        for every iteration at once), the paper's update."""
+        p, rng, f = self.p, self.rng, self.f
+        pop, goal, reach = p.pop_size, self.goal, p.reach_m
+        x = self.project(center + p.sigma * rng.standard_normal((pop, 3)), q)
+        x[0] = center
+        r12 = rng.random((p.pso_iter, 2, pop, 1))
+
+        def fit(y: FloatArray) -> FloatArray:
+            d = y - goal
+            return np.sqrt(np.einsum("ij,ij->i", d, d)) + self.fast_penalty(y, q, near)
+
+        v = np.zeros_like(x)
+        pbest, pbest_f = x, fit(x)
+        g = int(pbest_f.argmin())
+        w, vmax, lo, hi = p.pso_w, p.sigma, f.lo, f.hi
+        c1r1, c2r2 = p.pso_c1 * r12[:, 0], p.pso_c2 * r12[:, 1]
+        for i in range(p.pso_iter):
+            # v <- w v + c1 r1 (pbest - x) + c2 r2 (gbest - x);  x <- x + v
+            v = _bound_norm(w * v + c1r1[i] * (pbest - x) + c2r2[i] * (pbest[g] - x), vmax)
+            x = np.minimum(np.maximum(q + _bound_norm(x + v - q, reach), lo), hi)
+            fx = fit(x)
+            better = fx < pbest_f
+            pbest = np.where(better[:, None], x, pbest)
+            pbest_f = np.where(better, fx, pbest_f)
+            g = int(pbest_f.argmin())
+        self.nfev += pop * (p.pso_iter + 1)
+        return pbest[g]
 
     def known_optimum(self, q: FloatArray, t: float) -> FloatArray | None:
         """The swarm's optimum when it is known: the reach ball's point nearest the goal,
@@ -378,12 +471,12 @@ class _Stepper:
         # the line is this step; it stays free while no wall is within near_radius
         if index is None or s_len == 0 or d_goal * p.k_att < p.max_step_m or d_goal < p.reach_m:
             return q + step
-        room = index.wall_distance(q[:2]) - self.near_radius
+        far = d_goal - max(p.max_step_m / p.k_att, p.reach_m)  # keep the bounded lengths
         if self.tabu:
             tabu_d = np.linalg.norm(np.asarray(self.tabu) - q, axis=-1).min()
-            room = min(room, float(tabu_d) - p.reach_m - p.tabu_radius_m)
-        far = d_goal - max(p.max_step_m / p.k_att, p.reach_m)  # keep the bounded lengths
-        extra = int(max(0.0, min(room, far)) // s_len)
+            far = min(far, float(tabu_d) - p.reach_m - p.tabu_radius_m)
+        # the steps whose points have no wall within near_radius: one ray cast
+        extra = free_run_steps(index, q, step, self.near_radius, int(max(0.0, far) // s_len))
         self.free_steps += 1 + extra
         return q + (1 + extra) * step
 

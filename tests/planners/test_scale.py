@@ -154,11 +154,13 @@ def test_fpapf_escape_and_free_steps_stay_off_in_the_papers_worlds():
 
 def test_free_space_runs_are_repeated_free_steps(monkeypatch):
     """One long free leg lands where the free steps one by one would have: the same raw
-    path length with fewer waypoints (the wall distance switched off gives single steps)."""
+    path length with fewer waypoints (the ray cast switched off gives single steps)."""
+    from planners.obstacle_planners import fpapf
+
     sc = random_field(150, rng=np.random.default_rng(11))
     small = FPAPFParams(pop_size=12, pso_iter=3)
     macro = plan(sc, "fpapf", params=small, rng=np.random.default_rng(5))
-    monkeypatch.setattr(spatial.CylinderIndex, "wall_distance", lambda self, xy: -np.inf)
+    monkeypatch.setattr(fpapf, "free_run_steps", lambda *a: 0)
     single = plan(sc, "fpapf", params=small, rng=np.random.default_rng(5))
     assert macro.status == single.status == "exact"
     assert macro.extra["free_steps"] == single.extra["free_steps"] > 0

@@ -1,0 +1,179 @@
+"""The cylinders near one planner step as flat arrays, and the step's queries on them.
+
+FPAPF's step in a large field (``planners.spatial`` index, static cylinders only) asks
+the same few questions hundreds of times per plan: which cylinders can act on this
+step, the swarm's penalty at 80 points (40 candidates and the middles of their legs),
+the Gaussian repulsion at q_t, whether a handful of legs are clear, and how far the
+vehicle can fly towards the goal before a wall comes near. The answers are the same
+as :class:`~planners.obstacle_planners._field.ObstacleField`'s (tested equal); what
+differs is the cost per call. With a few cylinders in range each query is a few
+microseconds of arithmetic, and numpy's per-call overhead (about a microsecond per
+ufunc on a loaded machine, several for ``np.sum``, ``np.stack`` or
+``dataclasses.replace``) is most of the time. So:
+
+* one k-d tree ball query per step (:func:`near_cylinders`) and one gather of an
+  ``(n, 4)`` array (centre, radius, height) instead of a new field object;
+* the penalty of all candidates *and* their legs' middles in one ``(2m, k)`` array pass
+  (:meth:`NearCylinders.penalty`), reductions with ``ufunc.reduce``;
+* the guard's candidate legs tested in one batch (:meth:`NearCylinders.first_clear`);
+* a free run's length by one ray cast against the cylinders grown by the step's radius
+  (:func:`free_run_steps`) instead of a lower bound on the nearest wall, so a run of
+  free steps ends where a wall actually comes near the line, not where one is nearest.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from planners import spatial
+from planners.obstacle_planners._field import segments_hit_cylinders
+
+FloatArray = NDArray[np.float64]
+BoolArray = NDArray[np.bool_]
+
+_add, _max = np.add.reduce, np.maximum
+
+
+@dataclass(frozen=True, eq=False)
+class NearCylinders:
+    """Cylinders near one step: centres ``cx``, ``cy``, radii ``r``, heights ``h``, each (k,)."""
+
+    cx: FloatArray
+    cy: FloatArray
+    r: FloatArray
+    h: FloatArray
+    h_min: float  # the lowest top (inf without cylinders)
+    cz: NDArray[np.complex128]  # centres as complex numbers x + iy (k,)
+
+    @property
+    def size(self) -> int:
+        return int(self.r.size)
+
+    def wall_distance(self, p: FloatArray) -> FloatArray:
+        """Horizontal distance of points p (m, 3) to each cylinder's wall: (m, k), < 0 inside."""
+        dx = p[:, 0:1] - self.cx
+        dy = p[:, 1:2] - self.cy
+        return np.sqrt(dx * dx + dy * dy) - self.r
+
+    def distance(self, p: FloatArray) -> FloatArray:
+        """3-D distance of points p (m, 3) to each solid cylinder: (m, k), 0 inside
+        (``ObstacleField.cylinder_distance``'s formula)."""
+        dx = p[:, 0:1] - self.cx
+        dy = p[:, 1:2] - self.cy
+        dh = _max(np.sqrt(dx * dx + dy * dy) - self.r, 0.0)
+        z = p[:, 2:3]
+        dz = _max(z - self.h, 0.0) + _max(-z, 0.0)
+        return np.sqrt(dh * dh + dz * dz)
+
+    def penalty(self, x: FloatArray, q: FloatArray, *, margin_m: float, per_m: float,
+                collision: float, tabu: FloatArray | None = None, tabu_m: float = 0.0) -> FloatArray:
+        """FPAPF's ``sum_k P_k`` at candidates x (m, 3) and at the middles of the legs
+        q -> x: linear in the intrusion into the margin, plus ``collision`` inside; with
+        ``tabu`` (t, 3), spheres of ``tabu_m`` penalised like a margin: (m,)."""
+        m = x.shape[0]
+        pts = np.empty((2 * m, 3))
+        pts[:m] = x
+        np.add(x, q, out=pts[m:])
+        pts[m:] *= 0.5
+        s = np.zeros(2 * m)
+        if self.size:
+            # horizontal distances as complex moduli: one ufunc instead of six
+            d = np.abs(pts[:, :2].copy().view(np.complex128) - self.cz)
+            d -= self.r
+            z = pts[:, 2]
+            if z.max() > self.h_min or z.min() < 0.0:  # some point above a top (or below 0)
+                zz = z[:, None]
+                dz = _max(zz - self.h, 0.0) + _max(-zz, 0.0)
+                _max(d, 0.0, out=d)
+                d = np.sqrt(d * d + dz * dz)
+            # d <= 0 inside; the margin term is linear in the intrusion (sum, then scale)
+            s = per_m * _add(_max(margin_m - _max(d, 0.0), 0.0), axis=1)
+            s += collision * _add(d <= 0.0, axis=1)
+        if tabu is not None and tabu.size:
+            dt = np.sqrt(_add((pts[:, None, :] - tabu) ** 2, axis=-1))  # (2m, t)
+            s = s + per_m * _add(_max(tabu_m - dt, 0.0), axis=1)
+        return s[:m] + s[m:]
+
+    def repulsion(self, q: FloatArray, *, k_rep: float, zeta: float, sigma: float) -> FloatArray:
+        """The paper's Gaussian repulsion of these cylinders at q (3,): ``gaussian_repulsion``
+        on the wall distances, for the cylinders whose top is not below q."""
+        dx, dy = q[0] - self.cx, q[1] - self.cy
+        r_h = np.sqrt(dx * dx + dy * dy)
+        rho = r_h - self.r
+        rho_c = _max(rho, 1e-3)
+        mag = (k_rep * np.exp(-((rho_c - zeta) ** 2) / (2.0 * sigma**2))
+               * (1.0 / rho_c - 1.0 / zeta) / rho_c**2)
+        mag = np.where((q[2] <= self.h) & (rho <= zeta), mag, 0.0) / _max(r_h, 1e-9)
+        return np.array([float(mag @ dx), float(mag @ dy), 0.0])
+
+    def first_clear(self, q: FloatArray, cands: FloatArray, floor_m: float = 0.0) -> int:
+        """Index of the first of the legs q -> cands (c, 3) clear of every cylinder grown by
+        ``floor_m`` (exact, ``segments_hit_cylinders``), or -1 if none is."""
+        if not self.size:
+            return 0
+        hit = segments_hit_cylinders(q, cands, np.stack([self.cx, self.cy], axis=-1), self.r + floor_m,
+                                     self.h + floor_m)
+        ok = np.flatnonzero(~hit)
+        return int(ok[0]) if ok.size else -1
+
+
+def near_cylinders(index: spatial.CylinderIndex, table: FloatArray, q: FloatArray, radius_m: float) -> NearCylinders:
+    """The cylinders whose wall is within ``radius_m`` of q horizontally (``CylinderIndex.within``,
+    in the index's order); ``table`` is the index's ``(n, 4)`` array of centre, radius, height."""
+    cand = index.tree.query_ball_point(q[:2], radius_m + index.r_max)
+    sub = table[np.sort(np.asarray(cand, dtype=np.intp))] if cand else table[:0]
+    if sub.shape[0]:
+        dx, dy = q[0] - sub[:, 0], q[1] - sub[:, 1]
+        sub = sub[np.sqrt(dx * dx + dy * dy) - sub[:, 2] <= radius_m]
+    return NearCylinders(sub[:, 0], sub[:, 1], sub[:, 2], sub[:, 3],
+                         float(sub[:, 3].min()) if sub.shape[0] else np.inf, sub[:, 0] + 1j * sub[:, 1])
+
+
+def free_run_steps(index: spatial.CylinderIndex, q: FloatArray, step: FloatArray, radius_m: float,
+                   max_steps: int) -> int:
+    """How many of the points ``q + j step`` (j = 1, 2, ..., ``max_steps``) in a row have no
+    cylinder wall within ``radius_m`` horizontally: the free steps after the one at q.
+
+    One ray cast: the points inside a cylinder's circle grown by ``radius_m`` are the
+    parameters ``j`` in ``[j1, j2]`` (a quadratic's roots); the first whole ``j`` there
+    over the cylinders near the run (``CylinderIndex.segment_pairs``) ends the run. A
+    circle the points step over (no whole ``j`` in it) does not, as for single steps.
+    """
+    if max_steps <= 0:
+        return 0
+    a = q[None]
+    b = (q + max_steps * step)[None]
+    _, cyl = index.segment_pairs(a, b, radius_m)
+    if cyl.size == 0:
+        return max_steps
+    ox, oy = q[0] - index.centers[cyl, 0], q[1] - index.centers[cyl, 1]
+    sx, sy = float(step[0]), float(step[1])
+    aa = sx * sx + sy * sy
+    if aa == 0.0:
+        return max_steps if bool((np.hypot(ox, oy) - index.radii[cyl] > radius_m).all()) else 0
+    rr = index.radii[cyl] + radius_m
+    bb = ox * sx + oy * sy
+    cc = ox * ox + oy * oy - rr * rr
+    disc = bb * bb - aa * cc
+    ok = disc >= 0
+    if not ok.any():
+        return max_steps
+    root = np.sqrt(disc[ok])
+    j1 = np.ceil((-bb[ok] - root) / aa)
+    j2 = (-bb[ok] + root) / aa
+    first = j1[(j1 <= j2) & (j2 >= 1)]
+    first = np.maximum(first, 1.0)
+    if first.size == 0:
+        return max_steps
+    return int(min(max_steps, float(first.min()) - 1))
+
+
+def cylinder_table(index: spatial.CylinderIndex) -> FloatArray:
+    """The index's cylinders as one ``(n, 4)`` array: x, y, radius, height."""
+    return np.column_stack([index.centers, index.radii, index.heights])
+
+
+__all__ = ["NearCylinders", "cylinder_table", "free_run_steps", "near_cylinders"]

@@ -1,0 +1,77 @@
+"""The nearby-cylinder kernels of FPAPF's large-field step against the field's brute force."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from missions.random_field import random_field
+from planners.obstacle_planners._field import ObstacleField
+from planners.obstacle_planners._near import cylinder_table, free_run_steps, near_cylinders
+from planners.obstacle_planners.fpapf import FPAPFParams, _Stepper, gaussian_repulsion
+
+
+@pytest.fixture(scope="module")
+def field300() -> ObstacleField:
+    fld = ObstacleField.from_scenario(random_field(300, rng=np.random.default_rng(3)))
+    assert fld.index is not None
+    return fld
+
+
+def _points_near_walls(fld: ObstacleField, rng: np.random.Generator, n: int) -> np.ndarray:
+    """Points 0-12 m outside (and some inside) random walls, at 0-100 m (some above tops)."""
+    i = rng.integers(0, fld.radii.size, n)
+    ang = rng.uniform(0, 2 * np.pi, n)
+    rad = fld.radii[i] + rng.uniform(-2.0, 12.0, n)
+    return np.column_stack([fld.centers[i, 0] + rad * np.cos(ang), fld.centers[i, 1] + rad * np.sin(ang),
+                            rng.uniform(0, 100, n)])
+
+
+def test_near_set_penalty_and_repulsion_equal_the_fields(field300):
+    fld, rng = field300, np.random.default_rng(0)
+    assert fld.index is not None
+    table = cylinder_table(fld.index)
+    st = _Stepper(fld, FPAPFParams(), np.random.default_rng(0))
+    assert st.fast
+    st.tabu.append(np.array([1.0, 2.0, 3.0]))
+    kinds = set()
+    for q in _points_near_walls(fld, rng, 60):
+        near = near_cylinders(fld.index, table, q, st.near_radius)
+        sub = fld.near(q, st.near_radius)
+        np.testing.assert_array_equal(near.r, sub.radii)
+        x = q + rng.uniform(-6, 6, (40, 3))
+        st.tabu[0] = q + rng.uniform(-5, 5, 3)
+        st.near = sub
+        ref = st.penalty(x, q, 0.0)
+        np.testing.assert_allclose(st.fast_penalty(x, q, near), ref, rtol=1e-12, atol=1e-9)
+        kinds |= {bool((ref == 0).any()), bool((ref > 1e5).any())}
+        if near.size:
+            rho, away, below = sub.cylinder_horizontal(q)
+            f_ref = gaussian_repulsion(rho, away, below, k_rep=0.1, zeta=10.0, sigma=5.0)
+            np.testing.assert_allclose(near.repulsion(q, k_rep=0.1, zeta=10.0, sigma=5.0), f_ref,
+                                       rtol=1e-12, atol=1e-15)
+            legs = q + rng.uniform(-8, 8, (4, 3))
+            clear = sub.legs_clear(q, legs)
+            i = near.first_clear(q, legs)
+            assert i == (int(np.argmax(clear)) if clear.any() else -1)
+    assert kinds == {True, False}  # zero penalties and collisions both occurred
+
+
+def test_free_run_steps_equals_stepping_point_by_point(field300):
+    fld, rng = field300, np.random.default_rng(1)
+    assert fld.index is not None
+    radius = 10.0
+    seen = set()
+    for _ in range(80):
+        q = np.array([*rng.uniform(0, fld.hi[0], 2), 12.0])
+        if fld.index.within(q[:2], radius).size:
+            continue
+        ang = rng.uniform(0, 2 * np.pi)
+        step = np.array([2.85 * np.cos(ang), 2.85 * np.sin(ang), rng.uniform(-0.1, 0.1)])
+        n = free_run_steps(fld.index, q, step, radius, 60)
+        ref = 0
+        while ref < 60 and not fld.index.within((q + (ref + 1) * step)[:2], radius).size:
+            ref += 1
+        assert n == ref
+        seen.add(n == 60)
+    assert seen == {True, False}
