@@ -9,6 +9,11 @@ planner plans on it. Reported per size and planner:
   length on the same field, over seeds where both succeeded;
 * time: mean planning time (``PlanResult.runtime_s``: planning plus the independent
   verification), and time per metre of route (time / length, successful runs);
+* plan time without the verification (``plan s``): ``runtime_s`` less the time the same
+  verification (``planners.obstacle_planners._rollout.finish``) takes when run again on
+  the returned path right after (warm, so if anything shorter: the difference is an
+  upper bound on the planning alone). BIT*'s first-solution time is taken before its
+  verification, so the issue's time target is given both ways;
 * BIT* first solution: the time BIT* took to its first exact solution (from its
   termination checks); a run that found none within its budget counts as its budget
   (a lower bound, marked ``>``);
@@ -124,8 +129,10 @@ def _run(sc: Any, planner: str, rng: np.random.Generator, budget_s: float | None
         params = OMPLParams(time_limit_s=budget_s or 1.0,
                             objective="clearance" if planner.endswith("-clearance") else "length")
     r = plan(sc, planner, params=params, rng=rng)
+    verify_s = _verify_time(sc, r)
     out = {"status": r.status, "reason": r.reason, "success": bool(r.success),
            "length": float(r.metrics["length"]), "runtime_s": float(r.runtime_s),
+           "verify_s": verify_s, "plan_s": max(0.0, float(r.runtime_s) - verify_s),
            "min_clearance": float(r.metrics["min_clearance"]), "waypoints": int(r.path.shape[0])}
     if params is not None:
         out["budget_s"] = params.time_limit_s
@@ -134,6 +141,16 @@ def _run(sc: Any, planner: str, rng: np.random.Generator, budget_s: float | None
     if "escapes" in r.extra:
         out["escapes"] = int(r.extra["escapes"])
     return out
+
+
+def _verify_time(sc: Any, r: Any) -> float:
+    """Time of the independent verification ``finish`` runs on ``r.path`` (again, untimed
+    for the plan)."""
+    from planners.obstacle_planners._rollout import finish
+
+    t0 = time.perf_counter()
+    finish(sc, r.planner, r.path, r.reason if r.status != "exact" else "", t0=t0)
+    return time.perf_counter() - t0
 
 
 def _is_ompl(planner: str) -> bool:
@@ -157,6 +174,7 @@ def aggregate(runs: dict[str, list[dict[str, Any]]], peak_mb: float) -> dict[str
             "length": _mean([r["length"] for r in ok]),
             "length_vs_bitstar": _mean(ratio),
             "time_s": _mean([r["runtime_s"] for r in rs]),
+            "plan_s": _mean([r.get("plan_s", r["runtime_s"]) for r in rs]),
             "time_per_m_ms": _mean([1e3 * r["runtime_s"] / r["length"] for r in ok]),
             "peak_rss_mb": peak_mb,
         }
@@ -207,10 +225,12 @@ class ScaleReport:
                 lr = f["length_vs_bitstar"]
                 out.append(f"n={n}: FPAPF length / BIT* {lr:.3f} (target <= 1.05): "
                            + ("meets" if lr <= 1.05 else "MISSES"))
-                ft, bf = f["time_s"], b.get("first_solution_s", math.nan)
+                ft, fp, bf = f["time_s"], f.get("plan_s", f["time_s"]), b.get("first_solution_s", math.nan)
                 cens = " (BIT* first solution censored in "f"{b.get('first_solution_censored', 0)} runs)"
                 out.append(f"n={n}: FPAPF time / BIT* first solution {ft / bf:.2f} (target <= 0.5): "
                            + ("meets" if ft <= 0.5 * bf else "MISSES") + cens)
+                out.append(f"n={n}: FPAPF plan time without the verification / BIT* first solution "
+                           f"{fp / bf:.2f} (target <= 0.5): " + ("meets" if fp <= 0.5 * bf else "MISSES"))
         if len(sizes) >= 2 and "fpapf" in t[sizes[0]]:
             a, z = t[sizes[0]]["fpapf"]["time_per_m_ms"], t[sizes[-1]]["fpapf"]["time_per_m_ms"]
             out.append(f"time per metre grows {z / a:.2f}x from n={sizes[0]} to n={sizes[-1]} (target <= 2): "
@@ -226,15 +246,16 @@ class ScaleReport:
                 f"{','.join(s.planners)}, seed {s.seed}, BIT* budget {s.bitstar_factor:g} x FPAPF's time, "
                 f"{self.wall_s:.0f} s wall (serial)")
         cols = (f"  {'n':>6} {'planner':<12} {'success':>8} {'length m':>9} {'vs BIT*':>8} {'time s':>8} "
-                f"{'ms/m':>7} {'BIT* 1st s':>10} {'peak MB':>8}")
+                f"{'plan s':>7} {'ms/m':>7} {'BIT* 1st s':>10} {'peak MB':>8}")
         lines = [head, cols] if self.table else [head]
         for n, cells in self.table.items():
             for p, c in cells.items():
                 first = c.get("first_solution_s")
-                fs = "-" if first is None else (f">{first:.2f}" if c["first_solution_censored"] else f"{first:.2f}")
+                fs = "-" if first is None else (f">{first:.3f}" if c["first_solution_censored"] else f"{first:.3f}")
                 lines.append(f"  {n:>6} {p:<12} {c['successes']:>4}/{c['runs']:<3} {_f(c['length'], '.0f'):>9} "
-                             f"{_f(c['length_vs_bitstar'], '.3f'):>8} {_f(c['time_s'], '.2f'):>8} "
-                             f"{_f(c['time_per_m_ms'], '.2f'):>7} {fs:>10} {c['peak_rss_mb']:>8.0f}")
+                             f"{_f(c['length_vs_bitstar'], '.3f'):>8} {_f(c['time_s'], '.3f'):>8} "
+                             f"{_f(c.get('plan_s', math.nan), '.3f'):>7} {_f(c['time_per_m_ms'], '.2f'):>7} "
+                             f"{fs:>10} {c['peak_rss_mb']:>8.0f}")
         return "\n".join(lines + self._terrain_lines() + ["", *self.targets(), *self.terrain_targets()])
 
     def _terrain_lines(self) -> list[str]:

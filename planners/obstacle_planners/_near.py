@@ -74,28 +74,30 @@ class NearCylinders:
         q -> x: linear in the intrusion into the margin, plus ``collision`` inside; with
         ``tabu`` (t, 3), spheres of ``tabu_m`` penalised like a margin: (m,)."""
         m = x.shape[0]
-        pts = np.empty((2 * m, 3))
-        pts[:m] = x
-        np.add(x, q, out=pts[m:])
-        pts[m:] *= 0.5
-        s = np.zeros(2 * m)
+        pts = np.empty((2, m, 3))
+        pts[0] = x
+        np.add(x, q, out=pts[1])
+        pts[1] *= 0.5
         if self.size:
             # horizontal distances as complex moduli: one ufunc instead of six
-            d = np.abs(pts[:, :2].copy().view(np.complex128) - self.cz)
+            d = np.abs(pts[..., :2].copy().view(np.complex128) - self.cz)  # (2, m, k)
             d -= self.r
-            z = pts[:, 2]
+            z = pts[..., 2]
             if z.max() > self.h_min or z.min() < 0.0:  # some point above a top (or below 0)
-                zz = z[:, None]
+                zz = z[..., None]
                 dz = _max(zz - self.h, 0.0) + _max(-zz, 0.0)
                 _max(d, 0.0, out=d)
                 d = np.sqrt(d * d + dz * dz)
-            # d <= 0 inside; the margin term is linear in the intrusion (sum, then scale)
-            s = per_m * _add(_max(margin_m - _max(d, 0.0), 0.0), axis=1)
-            s += collision * _add(d <= 0.0, axis=1)
+            # per point and cylinder: per_m x the intrusion into the margin, and the
+            # collision penalty on top inside (d <= 0: the intrusion is the whole margin)
+            per = np.where(d <= 0.0, per_m * margin_m + collision, per_m * _max(margin_m - d, 0.0))
+            s = _add(per, axis=(0, 2))
+        else:
+            s = np.zeros(m)
         if tabu is not None and tabu.size:
-            dt = np.sqrt(_add((pts[:, None, :] - tabu) ** 2, axis=-1))  # (2m, t)
-            s = s + per_m * _add(_max(tabu_m - dt, 0.0), axis=1)
-        return s[:m] + s[m:]
+            dt = np.sqrt(_add((pts[..., None, :] - tabu) ** 2, axis=-1))  # (2, m, t)
+            s = s + per_m * _add(_max(tabu_m - dt, 0.0), axis=(0, 2))
+        return s
 
     def repulsion(self, q: FloatArray, *, k_rep: float, zeta: float, sigma: float) -> FloatArray:
         """The paper's Gaussian repulsion of these cylinders at q (3,): ``gaussian_repulsion``

@@ -233,6 +233,12 @@ def _scale3(v: FloatArray, limit: float) -> FloatArray:
     return v * min(1.0, limit / max(math.sqrt(float(v @ v)), 1e-12))
 
 
+def _bound_rows(v: FloatArray, limit: float) -> FloatArray:
+    """``_bound_norm`` of rows (m, 3) in four array operations (the swarm's inner loop)."""
+    n = np.sqrt(np.einsum("ij,ij->i", v, v))
+    return v * np.minimum(1.0, limit / np.maximum(n, 1e-12))[:, None]
+
+
 def _bound_norm(v: FloatArray, limit: float) -> FloatArray:
     """Scale vectors (..., 3) down to at most ``limit`` long."""
     n = np.sqrt(np.einsum("...i,...i->...", v, v))[..., None]
@@ -431,12 +437,12 @@ class _Stepper:
         c1r1, c2r2 = p.pso_c1 * r12[:, 0], p.pso_c2 * r12[:, 1]
         for i in range(p.pso_iter):
             # v <- w v + c1 r1 (pbest - x) + c2 r2 (gbest - x);  x <- x + v
-            v = _bound_norm(w * v + c1r1[i] * (pbest - x) + c2r2[i] * (pbest[g] - x), vmax)
-            x = np.minimum(np.maximum(q + _bound_norm(x + v - q, reach), lo), hi)
+            v = _bound_rows(w * v + c1r1[i] * (pbest - x) + c2r2[i] * (pbest[g] - x), vmax)
+            x = np.minimum(np.maximum(q + _bound_rows(x + v - q, reach), lo), hi)
             fx = fit(x)
             better = fx < pbest_f
             pbest = np.where(better[:, None], x, pbest)
-            pbest_f = np.where(better, fx, pbest_f)
+            pbest_f = np.minimum(fx, pbest_f)  # = where(better, fx, pbest_f): no NaN here
             g = int(pbest_f.argmin())
         self.nfev += pop * (p.pso_iter + 1)
         return pbest[g]
