@@ -269,7 +269,7 @@ async def test_env3_energy_estimate_shown_before_upload_and_against_the_flown_en
         assert shown and uploaded and shown[0] < uploaded[0]  # said before the upload was done
         await pilot.press("s")
         await wait_until(pilot, lambda: "Arm and start" in dialog(app), what="arm question")
-        assert f"{fm.fmt_num(est.energy_wh, 3)} Wh" in dialog(app)
+        assert f"{est.energy_wh:.1f} Wh" in dialog(app) and fm.energy_text(est) in dialog(app)
         await pilot.press("y")
         await wait_until(pilot, lambda: app.session.armed, what="armed")
         console = app.session.console
