@@ -69,10 +69,11 @@ class NearCylinders:
         return np.sqrt(dh * dh + dz * dz)
 
     def penalty(self, x: FloatArray, q: FloatArray, *, margin_m: float, per_m: float,
-                collision: float, tabu: FloatArray | None = None, tabu_m: float = 0.0) -> FloatArray:
+                collision: float, tabu: FloatArray | None = None, tabu_m: FloatArray | float = 0.0) -> FloatArray:
         """FPAPF's ``sum_k P_k`` at candidates x (m, 3) and at the middles of the legs
         q -> x: linear in the intrusion into the margin, plus ``collision`` inside; with
-        ``tabu`` (t, 3), spheres of ``tabu_m`` penalised like a margin: (m,)."""
+        ``tabu`` (t, 3), vertical columns of radii ``tabu_m`` (t,) around those points
+        penalised like a margin: (m,)."""
         m = x.shape[0]
         pts = np.empty((2, m, 3))
         pts[0] = x
@@ -95,7 +96,7 @@ class NearCylinders:
         else:
             s = np.zeros(m)
         if tabu is not None and tabu.size:
-            dt = np.sqrt(_add((pts[..., None, :] - tabu) ** 2, axis=-1))  # (2, m, t)
+            dt = np.sqrt(_add((pts[..., None, :2] - tabu[:, :2]) ** 2, axis=-1))  # (2, m, t)
             s = s + per_m * _add(_max(tabu_m - dt, 0.0), axis=(0, 2))
         return s
 

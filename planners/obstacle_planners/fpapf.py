@@ -159,8 +159,10 @@ class FPAPFParams:
         steps without 1 m of progress, an escape swarm searches the ball of radius 24 m
         (4 x reach; doubled after every escape that made no progress, up to 192 m) for
         16 iterations.
-    tabu_radius_m, max_escapes
-        Every escape leaves a tabu sphere of 6 m (the reach) at the trapped position,
+    tabu_radius_m, tabu_max_radius_m, max_escapes
+        Every escape leaves a tabu sphere of 6 m (the reach) at the trapped position; an
+        escape from inside an earlier sphere (the swarm fell back into the same trap)
+        doubles that sphere instead, up to 24 m (the first escape ball). The spheres are
         penalised like an obstacle margin; at most 100 escapes per plan.
     termination
         Arrival radius, stall window and step budget (:class:`Termination`).
@@ -190,6 +192,7 @@ class FPAPFParams:
     escape_max_reach_m: float = 192.0
     escape_iter: int = 16
     tabu_radius_m: float = 6.0
+    tabu_max_radius_m: float = 24.0
     max_escapes: int = 100
     termination: Termination = field(default_factory=default_termination)
 
@@ -208,6 +211,8 @@ class FPAPFParams:
         for name in ("shortcut_horizon_m", "escape_reach_m", "tabu_radius_m"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name} must be > 0")
+        if self.tabu_max_radius_m < self.tabu_radius_m:
+            raise ValueError("tabu_max_radius_m must be >= tabu_radius_m")
         if self.escape_max_reach_m < self.escape_reach_m:
             raise ValueError("escape_max_reach_m must be >= escape_reach_m")
         if self.escape_window < 2 or self.escape_iter < 0 or self.max_escapes < 0:
@@ -263,6 +268,7 @@ class _Stepper:
         # within reach_m, P_k vanishes beyond the margin, the repulsion beyond zeta
         self.near_radius = max(p.reach_m + p.safety_margin_m, p.influence_m)
         self.tabu: list[FloatArray] = []  # trapped positions (escape memory)
+        self.tabu_r: list[float] = []  # their radii (a trap escaped again grows)
         self.escapes = 0
         self.free_steps = 0
         self.best = math.inf
@@ -294,8 +300,8 @@ class _Stepper:
             pen = per.sum(axis=(0, 2))
         if self.tabu:  # escape memory: a trapped position is penalised like a margin
             tabu = np.asarray(self.tabu)
-            dt = np.sqrt(np.sum((pts[..., None, :] - tabu) ** 2, axis=-1))  # (2, m, n_tabu)
-            pen = pen + p.penalty_per_m * np.maximum(p.tabu_radius_m - dt, 0.0).sum(axis=(0, 2))
+            dt = np.sqrt(np.sum((pts[..., None, :2] - tabu[:, :2]) ** 2, axis=-1))  # (2, m, n_tabu)
+            pen = pen + p.penalty_per_m * np.maximum(np.asarray(self.tabu_r) - dt, 0.0).sum(axis=(0, 2))
         return pen
 
     def fitness(self, x: FloatArray, q: FloatArray, t: float) -> FloatArray:
@@ -415,7 +421,7 @@ class _Stepper:
         p = self.p
         tabu = np.asarray(self.tabu) if self.tabu else None
         return near.penalty(x, q, margin_m=p.safety_margin_m, per_m=p.penalty_per_m,
-                            collision=p.collision_penalty, tabu=tabu, tabu_m=p.tabu_radius_m)
+                            collision=p.collision_penalty, tabu=tabu, tabu_m=np.asarray(self.tabu_r))
 
     def fast_pso(self, center: FloatArray, q: FloatArray, near: NearCylinders) -> FloatArray:
         """``pso`` on the nearby cylinders: the same swarm, the same random numbers (drawn
@@ -458,9 +464,11 @@ class _Stepper:
         return x if float(self.penalty(x[None], q, t)[0]) == 0.0 else None
 
     def tabu_near(self, q: FloatArray) -> bool:
-        r = self.p.reach_m + self.p.tabu_radius_m
-        return any(float(np.linalg.norm(q - z)) < r for z in self.tabu[-20:]) or (
-            len(self.tabu) > 20 and bool((np.linalg.norm(np.asarray(self.tabu) - q, axis=-1) < r).any()))
+        """Whether a tabu column can act on the step at q (within reach plus its radius)."""
+        if not self.tabu:
+            return False
+        d = np.linalg.norm(np.asarray(self.tabu)[:, :2] - q[:2], axis=-1)
+        return bool((d < self.p.reach_m + np.asarray(self.tabu_r)).any())
 
     def free_step(self, q: FloatArray) -> FloatArray:
         """The fused step when nothing is within reach: q_apf (attraction only) and the
@@ -479,8 +487,8 @@ class _Stepper:
             return q + step
         far = d_goal - max(p.max_step_m / p.k_att, p.reach_m)  # keep the bounded lengths
         if self.tabu:
-            tabu_d = np.linalg.norm(np.asarray(self.tabu) - q, axis=-1).min()
-            far = min(far, float(tabu_d) - p.reach_m - p.tabu_radius_m)
+            tabu_d = np.linalg.norm(np.asarray(self.tabu)[:, :2] - q[:2], axis=-1) - np.asarray(self.tabu_r)
+            far = min(far, float(tabu_d.min()) - p.reach_m)
         # the steps whose points have no wall within near_radius: one ray cast
         extra = free_run_steps(index, q, step, self.near_radius, int(max(0.0, far) // s_len))
         self.free_steps += 1 + extra
@@ -492,7 +500,14 @@ class _Stepper:
         p, rng = self.p, self.rng
         self.escapes += 1
         self.best_at = k  # give the escape a window to make progress
-        self.tabu.append(q.copy())
+        # a trap escaped again (q inside its sphere: the swarm came back) grows, so that it
+        # fills the pocket it sits in rather than a reach-sized dent at its bottom
+        again = [i for i, z in enumerate(self.tabu) if math.dist(q[:2], z[:2]) < self.tabu_r[i]]
+        if again:
+            self.tabu_r[again[-1]] = min(2 * self.tabu_r[again[-1]], p.tabu_max_radius_m)
+        else:
+            self.tabu.append(q.copy())
+            self.tabu_r.append(p.tabu_radius_m)
         reach = self.escape_reach
         self.escape_reach = min(2 * reach, p.escape_max_reach_m)
         floor = p.shortcut_clearance_m
@@ -542,9 +557,14 @@ def plan_fpapf(scenario: Scenario, *, params: FPAPFParams | None = None,
     if p.shortcut and not run.reason:
         floor = p.shortcut_clearance_m
         # exact and cheap: legs clear of the cylinders grown by the floor keep it (the
-        # sampled clearance is needed only when they do not)
-        if fld.moving or not fld.legs_clear(raw[:-1], raw[1:], floor_m=floor).all():
+        # sampled clearance is needed only on the legs that do not: sampling all of them
+        # at the longest leg's count cost seconds on 8 km routes with long free legs)
+        if fld.moving:
             floor = min(floor, path_clearance(fld, raw))
+        else:
+            low = ~fld.legs_clear(raw[:-1], raw[1:], floor_m=floor)
+            if low.any():
+                floor = min(floor, float(fld.leg_clearance(raw[:-1][low], raw[1:][low]).min()))
         path = shortcut(fld, raw, floor, horizon_m=p.shortcut_horizon_m)
     raw_len = float(np.linalg.norm(np.diff(raw, axis=0), axis=1).sum())
     extra = {"raw_length": raw_len, "raw_waypoints": len(raw), "steps": run.steps,

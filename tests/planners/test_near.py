@@ -34,6 +34,7 @@ def test_near_set_penalty_and_repulsion_equal_the_fields(field300):
     st = _Stepper(fld, FPAPFParams(), np.random.default_rng(0))
     assert st.fast
     st.tabu.append(np.array([1.0, 2.0, 3.0]))
+    st.tabu_r.append(6.0)
     kinds = set()
     for q in _points_near_walls(fld, rng, 60):
         near = near_cylinders(fld.index, table, q, st.near_radius)
