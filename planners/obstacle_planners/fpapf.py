@@ -51,9 +51,12 @@ inside the margins. What we changed, and why:
   penalty for a candidate whose straight leg from q_t is not clear by
   ``shortcut_clearance_m``, so g_best is a point the vehicle can fly to in one leg that
   is nearer the goal than the trap (around the pair, not through the gap). The trapped
-  position becomes a tabu sphere (``tabu_radius_m``), penalised in every later fitness
-  like a margin, so the greedy swarm does not fall back into it; an escape that makes
-  no progress doubles the ball (up to ``escape_max_reach_m``) for the next one. This is
+  position becomes a tabu zone, a vertical column of ``tabu_radius_m`` (the gap is a
+  trap at every height below the lower top: a sphere let the swarm fall back in above
+  or below it), penalised in every later fitness like a margin, so the greedy swarm
+  does not fall back into it; an escape from inside an earlier column doubles that
+  column (up to ``tabu_max_radius_m``), and one that makes no progress doubles the ball
+  (up to ``escape_max_reach_m``) for the next one. This is
   MAPF's virtual obstacle (Park & Lee 2003) used by the swarm rather than by the
   field, with the swarm's wider view as the way out. It never triggers on Env 1-4
   (``extra["escapes"] == 0``; their paths are unchanged).
@@ -67,17 +70,33 @@ inside the margins. What we changed, and why:
   evaluations was 80% of the plan time at Env 3's density, where ~80% of the steps see
   no obstacle. Every free step then points at the goal with the same length (far from
   it, where both parts of the step are at their bounds), so the run of free steps up
-  to the point where a wall comes within that radius (``CylinderIndex.wall_distance``)
-  is taken as one leg: the same positions, without the intermediate waypoints
+  to the point where a wall comes within that radius (one ray cast against the
+  cylinders grown by it, ``_near.free_run_steps``) is taken as one leg: the same
+  positions, without the intermediate waypoints
   (``extra["free_steps"]`` counts the steps it stands for). The same argument holds
   with obstacles in range when that point and the middle of its leg are outside every
-  margin and tabu sphere (penalty 0): the fitness is at least the distance to the goal,
+  margin and tabu column (penalty 0): the fitness is at least the distance to the goal,
   which the point minimises, so it is the swarm's optimum and is taken without sampling
   (the APF part still feels the repulsion).
 * The rollout's step budget grows with the route (``Termination.max_steps_per_m``): at
   10,000 cylinders the route is 8 km, over 2,000 steps of 2.85 m.
 * Shortcut candidates within ``shortcut_horizon_m`` of arc length (linear, not
   quadratic, in the path's length).
+* The step's queries on flat arrays (``_Stepper.fast_step``, static cylinder fields
+  with the index): with one to three cylinders in range, numpy's per-call overhead
+  (about a microsecond per ufunc, more for ``np.sum`` or ``dataclasses.replace``) was
+  most of a step's time, so the step makes as few calls as it can: one ball query and
+  one gather of the nearby cylinders, the penalty of all 40 candidates and their legs'
+  middles in one ``(2, 40, k)`` pass (``_near.NearCylinders.penalty``), the swarm's
+  random numbers for all its iterations in one draw (the same stream as one draw per
+  iteration), the guard's legs in one batch, and two certificates that skip exact
+  tests whose answer they imply (a point at least a margin from every wall
+  horizontally carries no penalty; a leg whose middle is more than half its length
+  from every wall meets none). Same evaluations (``nfev``) and the same paths to
+  rounding; on ``bench scale`` (10 seeds) FPAPF's time went from 3.3-7.8x BIT*'s
+  first solution to 2-3x. What is left is the swarm itself: ~100 swarm steps per
+  1,000-cylinder route, each 9 rounds of ~45 array operations on 80 points, which no
+  batching across steps can remove (each step starts where the last one ended).
 """
 
 from __future__ import annotations
@@ -160,9 +179,9 @@ class FPAPFParams:
         (4 x reach; doubled after every escape that made no progress, up to 192 m) for
         16 iterations.
     tabu_radius_m, tabu_max_radius_m, max_escapes
-        Every escape leaves a tabu sphere of 6 m (the reach) at the trapped position; an
-        escape from inside an earlier sphere (the swarm fell back into the same trap)
-        doubles that sphere instead, up to 24 m (the first escape ball). The spheres are
+        Every escape leaves a tabu column of 6 m (the reach) around the trapped position;
+        an escape from inside an earlier column (the swarm fell back into the same trap)
+        doubles that column instead, up to 24 m (the first escape ball). The columns are
         penalised like an obstacle margin; at most 100 escapes per plan.
     termination
         Arrival radius, stall window and step budget (:class:`Termination`).
@@ -496,11 +515,11 @@ class _Stepper:
 
     def escape(self, q: FloatArray, t: float, k: int) -> FloatArray:
         """Leave a local minimum: an escape swarm over a ball of ``escape_reach`` around q_t
-        for the fitness plus the tabu spheres, legs q_t -> x required clear."""
+        for the fitness plus the tabu columns, legs q_t -> x required clear."""
         p, rng = self.p, self.rng
         self.escapes += 1
         self.best_at = k  # give the escape a window to make progress
-        # a trap escaped again (q inside its sphere: the swarm came back) grows, so that it
+        # a trap escaped again (q inside its column: the swarm came back) grows, so that it
         # fills the pocket it sits in rather than a reach-sized dent at its bottom
         again = [i for i, z in enumerate(self.tabu) if math.dist(q[:2], z[:2]) < self.tabu_r[i]]
         if again:
