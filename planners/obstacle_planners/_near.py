@@ -23,6 +23,7 @@ ufunc on a loaded machine, several for ``np.sum``, ``np.stack`` or
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -99,6 +100,45 @@ class NearCylinders:
             dt = np.sqrt(_add((pts[..., None, :2] - tabu[:, :2]) ** 2, axis=-1))  # (2, m, t)
             s = s + per_m * _add(_max(tabu_m - dt, 0.0), axis=(0, 2))
         return s
+
+    def relative_penalty(self, q: FloatArray, m: int, *, margin_m: float, per_m: float, collision: float,
+                         tabu: FloatArray | None = None, tabu_m: FloatArray | float = 0.0,
+                         z_lo: float = 0.0) -> Callable[[FloatArray], FloatArray]:
+        """:meth:`penalty` as a function of candidates relative to q, ``y = x - q`` (m, 3),
+        for a swarm that moves around one q_t: the per-step constants once (cylinders
+        and tabu columns relative to q, one buffer for the candidates and their legs'
+        middles whose x + iy pairs are read as complex numbers in place), then a dozen
+        array operations per call. ``z_lo``: the lowest altitude a candidate can have
+        (the bounds' floor; below 0 the distance to a cylinder's base counts)."""
+        buf = np.zeros((2, m, 4))  # candidates, middles; x, y, z, pad
+        xy = buf.view(np.complex128)[..., 0]  # (2, m): x + iy, a view
+        z = buf[..., 2]
+        qz = float(q[2])
+        cz = self.cz - complex(q[0], q[1])
+        h_rel, h_min_rel, below = self.h - qz, self.h_min - qz, z_lo < 0.0
+        inside = per_m * margin_m + collision
+        r = self.r
+        tz = None if tabu is None or not tabu.size else (tabu[:, 0] - q[0]) + 1j * (tabu[:, 1] - q[1])
+
+        def pen(y: FloatArray) -> FloatArray:
+            buf[0, :, :3] = y
+            np.multiply(y, 0.5, out=buf[1, :, :3])
+            s: FloatArray = np.zeros(m)
+            if r.size:
+                d = np.abs(xy[..., None] - cz)  # (2, m, k) horizontal centre distances
+                d -= r
+                if z.max() > h_min_rel or (below and z.min() < -qz):  # above a top, below 0
+                    zz = z[..., None]
+                    dz = _max(zz - h_rel, 0.0) + _max(-qz - zz, 0.0)
+                    _max(d, 0.0, out=d)
+                    d = np.sqrt(d * d + dz * dz)
+                s = _add(np.where(d <= 0.0, inside, per_m * _max(margin_m - d, 0.0)), axis=(0, 2))
+            if tz is not None:
+                dt = np.abs(xy[..., None] - tz)  # (2, m, t)
+                s = s + per_m * _add(_max(tabu_m - dt, 0.0), axis=(0, 2))
+            return s
+
+        return pen
 
     def repulsion(self, q: FloatArray, *, k_rep: float, zeta: float, sigma: float) -> FloatArray:
         """The paper's Gaussian repulsion of these cylinders at q (3,): ``gaussian_repulsion``

@@ -444,33 +444,40 @@ class _Stepper:
 
     def fast_pso(self, center: FloatArray, q: FloatArray, near: NearCylinders) -> FloatArray:
         """``pso`` on the nearby cylinders: the same swarm, the same random numbers (drawn
-        for every iteration at once), the paper's update."""
+        for every iteration at once), the paper's update, in coordinates relative to q_t
+        (``y = x - q_t``: the ball projection needs no shift, and the penalty's constants
+        are computed once per step, ``NearCylinders.relative_penalty``)."""
         p, rng, f = self.p, self.rng, self.f
-        pop, goal, reach = p.pop_size, self.goal, p.reach_m
-        x = self.project(center + p.sigma * rng.standard_normal((pop, 3)), q)
-        x[0] = center
+        pop, reach = p.pop_size, p.reach_m
+        lo, hi, g_rel = f.lo - q, f.hi - q, self.goal - q
+        y = np.minimum(np.maximum(_bound_rows(center - q + p.sigma * rng.standard_normal((pop, 3)), reach),
+                                  lo), hi)
+        y[0] = center - q
         r12 = rng.random((p.pso_iter, 2, pop, 1))
+        pen = near.relative_penalty(q, pop, margin_m=p.safety_margin_m, per_m=p.penalty_per_m,
+                                    collision=p.collision_penalty, tabu=np.asarray(self.tabu) if self.tabu else None,
+                                    tabu_m=np.asarray(self.tabu_r), z_lo=float(f.lo[2]))
 
         def fit(y: FloatArray) -> FloatArray:
-            d = y - goal
-            return np.sqrt(np.einsum("ij,ij->i", d, d)) + self.fast_penalty(y, q, near)
+            d = y - g_rel
+            return np.sqrt(np.einsum("ij,ij->i", d, d)) + pen(y)
 
-        v = np.zeros_like(x)
-        pbest, pbest_f = x, fit(x)
+        v = np.zeros_like(y)
+        pbest, pbest_f = y, fit(y)
         g = int(pbest_f.argmin())
-        w, vmax, lo, hi = p.pso_w, p.sigma, f.lo, f.hi
+        w, vmax = p.pso_w, p.sigma
         c1r1, c2r2 = p.pso_c1 * r12[:, 0], p.pso_c2 * r12[:, 1]
         for i in range(p.pso_iter):
             # v <- w v + c1 r1 (pbest - x) + c2 r2 (gbest - x);  x <- x + v
-            v = _bound_rows(w * v + c1r1[i] * (pbest - x) + c2r2[i] * (pbest[g] - x), vmax)
-            x = np.minimum(np.maximum(q + _bound_rows(x + v - q, reach), lo), hi)
-            fx = fit(x)
-            better = fx < pbest_f
-            pbest = np.where(better[:, None], x, pbest)
-            pbest_f = np.minimum(fx, pbest_f)  # = where(better, fx, pbest_f): no NaN here
+            v = _bound_rows(w * v + c1r1[i] * (pbest - y) + c2r2[i] * (pbest[g] - y), vmax)
+            y = np.minimum(np.maximum(_bound_rows(y + v, reach), lo), hi)
+            fy = fit(y)
+            better = fy < pbest_f
+            pbest = np.where(better[:, None], y, pbest)
+            pbest_f = np.minimum(fy, pbest_f)  # = where(better, fy, pbest_f): no NaN here
             g = int(pbest_f.argmin())
         self.nfev += pop * (p.pso_iter + 1)
-        return pbest[g]
+        return q + pbest[g]
 
     def known_optimum(self, q: FloatArray, t: float) -> FloatArray | None:
         """The swarm's optimum when it is known: the reach ball's point nearest the goal,

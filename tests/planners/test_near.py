@@ -45,6 +45,10 @@ def test_near_set_penalty_and_repulsion_equal_the_fields(field300):
         st.near = sub
         ref = st.penalty(x, q, 0.0)
         np.testing.assert_allclose(st.fast_penalty(x, q, near), ref, rtol=1e-12, atol=1e-9)
+        rel = near.relative_penalty(q, len(x), margin_m=4.0, per_m=10.0, collision=1e6,
+                                    tabu=np.asarray(st.tabu), tabu_m=np.asarray(st.tabu_r), z_lo=-1.0)
+        np.testing.assert_allclose(rel(x - q), ref, rtol=1e-9, atol=1e-6)
+        np.testing.assert_allclose(rel(x[::-1] - q), ref[::-1], rtol=1e-9, atol=1e-6)  # buffer reused
         kinds |= {bool((ref == 0).any()), bool((ref > 1e5).any())}
         if near.size:
             rho, away, below = sub.cylinder_horizontal(q)
