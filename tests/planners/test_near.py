@@ -80,3 +80,26 @@ def test_free_run_steps_equals_stepping_point_by_point(field300):
         assert n == ref
         seen.add(n == 60)
     assert seen == {True, False}
+
+
+def test_flat_array_step_plans_the_reference_steps_path(monkeypatch):
+    """The large-field step (flat arrays, certificates, one draw per swarm) against the
+    reference step on field subsets (``_Stepper.fast = False``, the code the paper's
+    worlds run): the same evaluations, steps and raw path (to rounding), exact."""
+    from planners import plan
+    from planners.obstacle_planners import fpapf
+
+    sc = random_field(300, rng=np.random.default_rng(3))
+    fast = plan(sc, "fpapf", rng=np.random.default_rng(5))
+    init = fpapf._Stepper.__init__
+
+    def reference(self, *a, **k):
+        init(self, *a, **k)
+        self.fast = False
+
+    monkeypatch.setattr(fpapf._Stepper, "__init__", reference)
+    ref = plan(sc, "fpapf", rng=np.random.default_rng(5))
+    assert fast.status == ref.status == "exact"
+    assert (fast.nfev, fast.extra["steps"], fast.extra["escapes"]) == (ref.nfev, ref.extra["steps"], ref.extra["escapes"])
+    assert fast.extra["raw_length"] == pytest.approx(ref.extra["raw_length"], abs=1e-6)
+    np.testing.assert_allclose(fast.path, ref.path, atol=1e-6)
