@@ -58,6 +58,9 @@ def run() -> list[Row]:
             Row(bench="scale", name=f"n={n} fpapf plan time", value=f["time_s"], unit="s",
                 baseline=b["first_solution_s"], baseline_name="BIT* first solution", target="ratio <= 0.5",
                 note=f"BIT* found none in {b['first_solution_censored']} runs (counted as its budget)"),
+            Row(bench="scale", name=f"n={n} fpapf plan time without the verification", value=f["plan_s"], unit="s",
+                baseline=b["first_solution_s"], baseline_name="BIT* first solution", target="ratio <= 0.5",
+                note="runtime less the verification run again on the path (BIT*'s first solution precedes its own)"),
             Row(bench="scale", name=f"n={n} fpapf successes", value=float(f["successes"]), unit="runs",
                 baseline=float(b["successes"]), baseline_name="BIT* successes", target=f"{SEEDS}/{SEEDS}"),
         ]
