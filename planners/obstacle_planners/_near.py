@@ -175,43 +175,45 @@ def near_cylinders(index: spatial.CylinderIndex, table: FloatArray, q: FloatArra
                          float(sub[:, 3].min()) if sub.shape[0] else np.inf, sub[:, 0] + 1j * sub[:, 1])
 
 
+#: Steps of the first window of :func:`free_run_steps` (doubled for each next one): 32
+#: steps of 2.85 m are about half the mean free path of a 10 m wide ray at Env 3's density.
+FREE_RUN_WINDOW = 32
+
+
 def free_run_steps(index: spatial.CylinderIndex, q: FloatArray, step: FloatArray, radius_m: float,
                    max_steps: int) -> int:
     """How many of the points ``q + j step`` (j = 1, 2, ..., ``max_steps``) in a row have no
     cylinder wall within ``radius_m`` horizontally: the free steps after the one at q.
 
-    One ray cast: the points inside a cylinder's circle grown by ``radius_m`` are the
+    A ray cast: the points inside a cylinder's circle grown by ``radius_m`` are the
     parameters ``j`` in ``[j1, j2]`` (a quadratic's roots); the first whole ``j`` there
     over the cylinders near the run (``CylinderIndex.segment_pairs``) ends the run. A
     circle the points step over (no whole ``j`` in it) does not, as for single steps.
+    The run is cast in windows of doubling length (``FREE_RUN_WINDOW`` steps first), so
+    an 8 km route to the goal is not searched for cylinders beyond the first one met.
     """
-    if max_steps <= 0:
-        return 0
-    a = q[None]
-    b = (q + max_steps * step)[None]
-    _, cyl = index.segment_pairs(a, b, radius_m)
-    if cyl.size == 0:
-        return max_steps
-    ox, oy = q[0] - index.centers[cyl, 0], q[1] - index.centers[cyl, 1]
     sx, sy = float(step[0]), float(step[1])
     aa = sx * sx + sy * sy
-    if aa == 0.0:
-        return max_steps if bool((np.hypot(ox, oy) - index.radii[cyl] > radius_m).all()) else 0
-    rr = index.radii[cyl] + radius_m
-    bb = ox * sx + oy * sy
-    cc = ox * ox + oy * oy - rr * rr
-    disc = bb * bb - aa * cc
-    ok = disc >= 0
-    if not ok.any():
-        return max_steps
-    root = np.sqrt(disc[ok])
-    j1 = np.ceil((-bb[ok] - root) / aa)
-    j2 = (-bb[ok] + root) / aa
-    first = j1[(j1 <= j2) & (j2 >= 1)]
-    first = np.maximum(first, 1.0)
-    if first.size == 0:
-        return max_steps
-    return int(min(max_steps, float(first.min()) - 1))
+    j0, width = 0, FREE_RUN_WINDOW
+    while j0 < max_steps:
+        j_end = min(max_steps, j0 + width)
+        _, cyl = index.segment_pairs((q + j0 * step)[None], (q + j_end * step)[None], radius_m)
+        if cyl.size:
+            ox, oy = q[0] - index.centers[cyl, 0], q[1] - index.centers[cyl, 1]
+            if aa == 0.0:
+                return max_steps if bool((np.hypot(ox, oy) - index.radii[cyl] > radius_m).all()) else 0
+            rr = index.radii[cyl] + radius_m
+            bb = ox * sx + oy * sy
+            disc = bb * bb - aa * (ox * ox + oy * oy - rr * rr)
+            ok = disc >= 0
+            root = np.sqrt(disc[ok])
+            j1 = np.maximum(np.ceil((-bb[ok] - root) / aa), 1.0)
+            j2 = (-bb[ok] + root) / aa
+            first = j1[j1 <= j2]
+            if first.size and float(first.min()) <= j_end:
+                return int(min(max_steps, float(first.min()) - 1))
+        j0, width = j_end, 2 * width
+    return max(max_steps, 0)
 
 
 def cylinder_table(index: spatial.CylinderIndex) -> FloatArray:
@@ -219,4 +221,4 @@ def cylinder_table(index: spatial.CylinderIndex) -> FloatArray:
     return np.column_stack([index.centers, index.radii, index.heights])
 
 
-__all__ = ["NearCylinders", "cylinder_table", "free_run_steps", "near_cylinders"]
+__all__ = ["FREE_RUN_WINDOW", "NearCylinders", "cylinder_table", "free_run_steps", "near_cylinders"]
