@@ -31,7 +31,11 @@ from sitl.emulator.models import (  # noqa: F401  (re-exported: the models are p
     ControlledModel,
     FlightModel,
     KinematicModel,
+    LineFollowing,
     approach_velocity,
+    corner_speed,
+    leg_cap,
+    leg_velocity,
 )
 from sitl.emulator.modes import FlightMode
 
@@ -41,6 +45,7 @@ GRAVITY = 9.80665
 _VERTICAL_ACCEPT_M = 1.0  # altitude acceptance of a waypoint (PX4 NAV_MC_ALT_RAD = 0.8 m)
 _GROUND_M = 0.05  # below this height with no climb the vehicle is on the ground
 _NAV_COMMANDS = frozenset({16, 17, 19, 20, 21, 22, 82})
+_LEG_COMMANDS = frozenset({16, 17, 19, 82})  # flown along the leg from the previous waypoint
 _BATTERY_FLIGHT_S = 1200.0  # a full battery lasts 20 minutes armed
 
 
@@ -58,12 +63,14 @@ class Vehicle:
     """Armed state, flight mode and mission executor of one emulated multicopter."""
 
     def __init__(self, config: EmulatorConfig, missions: MissionServer, *,
-                 model: FlightModel | None = None, terrain_height=None) -> None:
+                 model: FlightModel | None = None, terrain_height=None,
+                 guidance: LineFollowing | None = None) -> None:
         self.config = config
         self.limits = config.vehicle
         self.datum: Home = config.home
         self.missions = missions
         self.model = model if model is not None else ControlledModel(self.limits)
+        self.guidance = guidance or LineFollowing()
         self._terrain_height = terrain_height  # (x, y) -> ground altitude above the datum
         x0, y0 = config.launch_xy
         #: the launch point (MAVLink home), local ENU
@@ -93,6 +100,17 @@ class Vehicle:
         self._fence_items: tuple[MissionItem, ...] = ()
         self._fence: list[FenceShape] = []
         self.fence_breach: FenceShape | None = None
+        # line following (_mission_guidance, step): the leg's start when the previous
+        # waypoint was reached in sequence, the leg flown this step (origin, target, end
+        # speed), the leg of a waypoint reached but not yet passed, the speeds
+        self._leg_origin: FloatArray | None = None
+        self._leg: tuple[FloatArray, FloatArray, float] | None = None
+        self._finish: tuple[FloatArray, FloatArray, float] | None = None
+        self._leg_key: tuple[int, int, bool] | None = None
+        self._end_key: tuple[int, int] | None = None
+        self._leg_end_mps = 0.0
+        self._along_mps = 0.0
+        self._carry_mps = 0.0  # along-track speed at the vertex just passed
 
     # -- queries ---------------------------------------------------------------------
     def ground(self, x: float, y: float) -> float:
@@ -207,6 +225,7 @@ class Vehicle:
             return mav.MAV_RESULT_DENIED
         if first > 0 and not self.missions.set_current(first):
             return mav.MAV_RESULT_DENIED
+        self._break_leg()
         self._set_mode(FlightMode.MISSION)
         return mav.MAV_RESULT_ACCEPTED
 
@@ -221,6 +240,7 @@ class Vehicle:
         if not self.missions.set_current(seq):
             return mav.MAV_RESULT_DENIED
         self._new_item()
+        self._break_leg()  # a jump: the leg starts where the vehicle is
         return mav.MAV_RESULT_ACCEPTED
 
     def failsafe(self, reason: str) -> None:
@@ -240,11 +260,15 @@ class Vehicle:
             self.pos[2] = self.ground(self.pos[0], self.pos[1])
             return
         self.battery = max(0.0, self.battery - dt / _BATTERY_FLIGHT_S)
+        self._leg = None
         target = self._guidance()
-        v_cmd = approach_velocity(self.pos, target, speed_mps=self.speed_mps,
-                                  climb_mps=self.limits.climb_rate_mps,
-                                  descent_mps=self.limits.descent_rate_mps,
-                                  accel_mps2=self.limits.max_accel_mps2)
+        if self._leg is not None:
+            v_cmd = self._follow_leg(dt)
+        else:
+            v_cmd = approach_velocity(self.pos, target, speed_mps=self.speed_mps,
+                                      climb_mps=self.limits.climb_rate_mps,
+                                      descent_mps=self.limits.descent_rate_mps,
+                                      accel_mps2=self.limits.max_accel_mps2)
         old_vel = self.vel.copy()
         self.pos, self.vel = self.model.step(self.pos, self.vel, v_cmd, dt)
         self.accel = (self.vel - old_vel) / dt
@@ -257,6 +281,46 @@ class Vehicle:
             self.heading_rad = math.atan2(self.vel[0], self.vel[1]) % (2 * math.pi)
         self._after_step(dt)
         self._check_fence()
+
+    def _follow_leg(self, dt: float) -> FloatArray:
+        """The line-following command of the current leg (:func:`leg_velocity`)."""
+        assert self._leg is not None
+        origin, target, end = self._leg
+        seg = target - origin
+        length = float(np.linalg.norm(seg))
+        u = seg / length if length > 1e-6 else np.zeros(3)
+        key = (self._generation, self.missions.current, self._finish is not None)
+        if key != self._leg_key:  # a new leg: on from the corner's speed, or the speed along it
+            self._leg_key = key
+            self._along_mps = max(0.0, float(np.dot(self.vel, u)), min(self._along_mps, self._carry_mps))
+            self._carry_mps = 0.0
+        cap = leg_cap(u, self.limits, self.speed_mps) if length > 1e-6 else self.speed_mps
+        v_cmd, self._along_mps = leg_velocity(self.pos, origin, target, cap_mps=cap, end_mps=min(end, cap),
+                                              along_mps=self._along_mps, dt=dt, limits=self.limits,
+                                              guidance=self.guidance)
+        return v_cmd
+
+    def _end_speed(self, items: tuple[MissionItem, ...], seq: int, origin: FloatArray,
+                   target: FloatArray) -> float:
+        """Speed at which the waypoint ``seq`` is passed: the corner rule of
+        :func:`corner_speed` toward the next position item (a waypoint or the landing's
+        touchdown point); 0 when the vehicle stops there (a hold, or nothing to fly on to)."""
+        item = items[seq]
+        if item.command in (16, 19) and item.param1 > 0:
+            return 0.0
+        nxt = next((it for it in items[seq + 1:] if it.command in _NAV_COMMANDS), None)
+        if nxt is None or nxt.command not in _LEG_COMMANDS | {Cmd.NAV_LAND}:
+            return 0.0
+        after = self.item_position(nxt)
+        if nxt.command == Cmd.NAV_LAND:
+            after[2] = self.ground(after[0], after[1])
+        d_in, d_out = target - origin, after - target
+        l_in, l_out = float(np.linalg.norm(d_in)), float(np.linalg.norm(d_out))
+        if l_in < 1e-6 or l_out < 1e-6:
+            return 0.0
+        u_in, u_out = d_in / l_in, d_out / l_out
+        cap = min(leg_cap(u_in, self.limits, self.speed_mps), leg_cap(u_out, self.limits, self.speed_mps))
+        return corner_speed(u_in, u_out, cap, self.limits, self.guidance)
 
     def _check_fence(self) -> None:
         items = self.missions.items(MissionType.FENCE)
@@ -364,6 +428,12 @@ class Vehicle:
                 anchor = self._anchor if self._anchor is not None else self.pos
                 return np.array([anchor[0], anchor[1], climb_z])
             self._climb_out = False
+            self._leg_origin = self.pos.copy()  # the first leg starts where the climb ended
+        if self._finish is not None and cmd in _LEG_COMMANDS | {Cmd.NAV_LAND}:
+            if self._finishing():
+                self._leg = self._finish
+                return self._finish[1]
+            self._carry_mps, self._finish = min(self._along_mps, self._finish[2]), None
         if cmd == Cmd.NAV_RETURN_TO_LAUNCH:
             self._advance(reached=True)
             self._mission_state = mav.MISSION_STATE_COMPLETE
@@ -381,6 +451,13 @@ class Vehicle:
         else:
             radius = item.param2 if cmd in (16, 82) and item.param2 > 0 else self.limits.acceptance_radius_m
             reached = d_h < radius and d_v < _VERTICAL_ACCEPT_M
+        if cmd in _LEG_COMMANDS:
+            origin = self._leg_origin if self._leg_origin is not None else self._anchor
+            assert origin is not None
+            if self._end_key != (self._generation, seq):
+                self._end_key = (self._generation, seq)
+                self._leg_end_mps = 0.0 if cmd == Cmd.NAV_LOITER_UNLIM else self._end_speed(items, seq, origin, target)
+            self._leg = (origin, target, self._leg_end_mps)
         if cmd == Cmd.NAV_LOITER_UNLIM:
             return target
         if reached:
@@ -388,8 +465,32 @@ class Vehicle:
             if self._hold_until is None:
                 self._hold_until = self.t + max(0.0, hold_s)
             if self.t >= self._hold_until:
-                self._advance(reached=True)
+                leg = self._leg
+                self._advance(reached=True, at=target)
+                if leg is not None and hold_s <= 0:
+                    self._finish = leg  # fly on to the vertex (_finishing)
         return target
+
+    def _finishing(self) -> bool:
+        """Whether the waypoint reached at its acceptance radius is still ahead along its leg.
+
+        The vehicle flies on toward the vertex and turns where the fleet plan's time
+        parameterisation rounds the corner (its smoothing of width ``T`` rounds a corner
+        taken at ``v`` over about ``v T / 2`` either side), as ArduPilot's ``AC_WPNav``
+        does (its track target reaches the destination before the next leg begins; the
+        vehicle passes within the S-curve's corner rounding), instead of cutting the
+        corner from the acceptance radius on (which ran ahead of the plan by up to a
+        second a corner). MISSION_ITEM_REACHED is still sent at the acceptance radius
+        (PX4's ``NAV_ACC_RAD`` semantics). Not beyond 20 m: a vehicle pushed far off
+        the leg turns at once."""
+        assert self._finish is not None
+        origin, target, end = self._finish
+        seg = target - origin
+        length = float(np.linalg.norm(seg))
+        if length < 1e-6 or float(np.linalg.norm(target - self.pos)) > 20.0:
+            return False
+        turn = max(0.05, end * self.guidance.smoothing_s / 2)  # the reference's corner rounding
+        return float(np.dot(self.pos - origin, seg / length)) < length - turn
 
     # -- helpers ---------------------------------------------------------------------
     def _sync_mission(self) -> None:
@@ -398,13 +499,17 @@ class Vehicle:
             return
         self._generation = self.missions.generation
         self._new_item()
+        self._break_leg()
         self.speed_mps = self.limits.cruise_speed_mps
         self._mission_state = mav.MISSION_STATE_NOT_STARTED
         if self.mode is FlightMode.MISSION:
             self._set_mode(FlightMode.HOLD)
 
-    def _advance(self, *, reached: bool) -> None:
+    def _advance(self, *, reached: bool, at: FloatArray | None = None) -> None:
+        """On to the next item; ``at``: the position of the item reached, where the next leg starts."""
         seq = self.missions.current
+        if at is not None:
+            self._leg_origin = at.copy()
         if reached:
             self.events.append(VehicleEvent("reached", seq=seq))
         self.missions.current = seq + 1
@@ -416,6 +521,13 @@ class Vehicle:
         self._anchor = self.pos.copy()
         self._anchor_seq = self.missions.current
         self._hold_until = None
+        self._leg_key = self._end_key = None
+
+    def _break_leg(self) -> None:
+        """The mission's sequence is broken (a jump, a restart, a new mission): the next
+        leg starts where the vehicle is, from its speed along it."""
+        self._leg_origin = self._finish = None
+        self._carry_mps = 0.0
 
     def _set_mode_result(self, mode: FlightMode) -> int:
         self._set_mode(mode)
@@ -429,6 +541,7 @@ class Vehicle:
         self._hold = self.pos.copy()
         self._rtl_phase = "climb"
         self._climb_out = None
+        self._break_leg()  # a mission (re)started: its first leg starts here
         if mode is FlightMode.MISSION:
             self._new_item()
             if self._mission_state == mav.MISSION_STATE_COMPLETE:
