@@ -163,16 +163,20 @@ class NearCylinders:
         return int(ok[0]) if ok.size else -1
 
 
-def near_cylinders(index: spatial.CylinderIndex, table: FloatArray, q: FloatArray, radius_m: float) -> NearCylinders:
+def near_cylinders(index: spatial.CylinderIndex, table: FloatArray, centres: NDArray[np.complex128],
+                   q: FloatArray, radius_m: float) -> NearCylinders:
     """The cylinders whose wall is within ``radius_m`` of q horizontally (``CylinderIndex.within``,
-    in the index's order); ``table`` is the index's ``(n, 4)`` array of centre, radius, height."""
-    cand = index.tree.query_ball_point(q[:2], radius_m + index.r_max)
-    sub = table[np.sort(np.asarray(cand, dtype=np.intp))] if cand else table[:0]
-    if sub.shape[0]:
-        dx, dy = q[0] - sub[:, 0], q[1] - sub[:, 1]
-        sub = sub[np.sqrt(dx * dx + dy * dy) - sub[:, 2] <= radius_m]
+    in the index's order); ``table`` is :func:`cylinder_table`'s ``(n, 4)`` array and
+    ``centres`` the same centres as complex numbers x + iy (n,)."""
+    cand = index.tree.query_ball_point(q[:2], radius_m + index.r_max, return_sorted=True)
+    i = np.asarray(cand, dtype=np.intp)
+    cz = centres[i]
+    keep = np.abs(complex(q[0], q[1]) - cz) - table[i, 2] <= radius_m  # a hypot, as ``within``'s
+    if not keep.all():
+        i, cz = i[keep], cz[keep]
+    sub = table[i]
     return NearCylinders(sub[:, 0], sub[:, 1], sub[:, 2], sub[:, 3],
-                         float(sub[:, 3].min()) if sub.shape[0] else np.inf, sub[:, 0] + 1j * sub[:, 1])
+                         float(sub[:, 3].min()) if i.size else np.inf, cz)
 
 
 #: Steps of the first window of :func:`free_run_steps` (doubled for each next one): 32

@@ -298,6 +298,7 @@ class _Stepper:
         self.fast = (field_.index is not None and not field_.moving
                      and prisms.prism_set(field_.scenario) is None)
         self.table = cylinder_table(field_.index) if self.fast and field_.index is not None else None
+        self.centres = None if self.table is None else self.table[:, 0] + 1j * self.table[:, 1]
 
     def penalty(self, x: FloatArray, q: FloatArray, t: float, near: ObstacleField | None = None) -> FloatArray:
         """sum_k P_k at candidates x (m, 3) and at the middle of the legs q -> x."""
@@ -407,8 +408,8 @@ class _Stepper:
         penalty (the 3-D distance is at least the horizontal one), and a leg whose middle
         is more than half its length from every wall horizontally meets no cylinder."""
         p, f = self.p, self.f
-        assert f.index is not None and self.table is not None
-        near = near_cylinders(f.index, self.table, q, self.near_radius)
+        assert f.index is not None and self.table is not None and self.centres is not None
+        near = near_cylinders(f.index, self.table, self.centres, q, self.near_radius)
         if self.closed_form and not near.size and not self.tabu_near(q):
             return self.free_step(q)
         force = p.k_att * (self.goal - q)

@@ -37,7 +37,7 @@ def test_near_set_penalty_and_repulsion_equal_the_fields(field300):
     st.tabu_r.append(6.0)
     kinds = set()
     for q in _points_near_walls(fld, rng, 60):
-        near = near_cylinders(fld.index, table, q, st.near_radius)
+        near = near_cylinders(fld.index, table, table[:, 0] + 1j * table[:, 1], q, st.near_radius)
         sub = fld.near(q, st.near_radius)
         np.testing.assert_array_equal(near.r, sub.radii)
         x = q + rng.uniform(-6, 6, (40, 3))
