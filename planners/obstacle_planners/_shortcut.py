@@ -15,9 +15,17 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from planners.obstacle_planners._field import ObstacleField, path_clearance, path_times
+from planners.obstacle_planners._field import (
+    ObstacleField,
+    path_clearance,
+    path_times,
+    segments_hit_cylinders,
+)
 
 FloatArray = NDArray[np.float64]
+#: Most (leg, cylinder) pairs a fan test takes at once (a few float64 arrays of this many:
+#: tens of MB); beyond it the per-leg candidates of ``ObstacleField.legs_clear``.
+FAN_MAX_PAIRS = 1_000_000
 
 
 def shortcut(field: ObstacleField, path: FloatArray, floor_m: float,
@@ -38,10 +46,12 @@ def shortcut(field: ObstacleField, path: FloatArray, floor_m: float,
     i = 0
     arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(path, axis=0), axis=1))])
     if not field.moving:
+        fan = field.index is not None and not (field.scenario.prisms or field.scenario.no_fly_zones)
         while i < n - 1:
             last = max(i + 1, int(np.searchsorted(arc, arc[i] + horizon_m, side="right")) - 1)
             later = np.arange(i + 1, last + 1)
-            ok = field.legs_clear(path[i], path[later], floor_m=floor_m)
+            ok = (_fan_clear(field, path[i], path[later], floor_m) if fan
+                  else field.legs_clear(path[i], path[later], floor_m=floor_m))
             # the next raw leg is always accepted, so the walk cannot get stuck
             j = int(later[np.nonzero(ok)[0][-1]]) if ok.any() else i + 1
             keep.append(j)
@@ -70,3 +80,21 @@ def shortcut(field: ObstacleField, path: FloatArray, floor_m: float,
         keep.append(j)
         i = j
     return path[keep]
+
+
+def _fan_clear(field: ObstacleField, a: FloatArray, b: FloatArray, floor_m: float) -> NDArray[np.bool_]:
+    """``field.legs_clear(a, b, floor_m=floor_m)`` for a fan of legs from one point a (3,) to
+    b (m, 3) in a large static cylinder field: the candidate cylinders from one ball
+    query around a (radius: the longest leg plus the largest radius and the floor, a
+    superset of every cylinder a leg can come within ``floor_m`` of) instead of one per
+    16 m of every leg; the exact grown-cylinder test on those (the same answer)."""
+    index = field.index
+    assert index is not None
+    reach = float(np.sqrt(((b[:, :2] - a[:2]) ** 2).sum(axis=1)).max()) + index.r_max + floor_m + 1e-6
+    cyl = np.asarray(index.tree.query_ball_point(a[:2], reach, return_sorted=True), dtype=np.intp)
+    if cyl.size == 0:
+        return np.ones(len(b), dtype=bool)
+    if cyl.size * len(b) > FAN_MAX_PAIRS:  # a dense field: the per-leg candidates are fewer
+        return field.legs_clear(a, b, floor_m=floor_m)
+    return ~segments_hit_cylinders(a, b, index.centers[cyl], index.radii[cyl] + floor_m,
+                                   index.heights[cyl] + floor_m)

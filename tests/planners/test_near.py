@@ -103,3 +103,16 @@ def test_flat_array_step_plans_the_reference_steps_path(monkeypatch):
     assert (fast.nfev, fast.extra["steps"], fast.extra["escapes"]) == (ref.nfev, ref.extra["steps"], ref.extra["escapes"])
     assert fast.extra["raw_length"] == pytest.approx(ref.extra["raw_length"], abs=1e-6)
     np.testing.assert_allclose(fast.path, ref.path, atol=1e-6)
+
+
+def test_shortcut_fan_test_equals_the_fields_leg_test(field300):
+    from planners.obstacle_planners._shortcut import _fan_clear
+
+    fld, rng = field300, np.random.default_rng(2)
+    for floor in (0.0, 2.0):
+        for _ in range(20):
+            a = np.array([*rng.uniform(0, fld.hi[0], 2), rng.uniform(0, 60)])
+            b = a + rng.uniform(-300, 300, (50, 3)) * [1, 1, 0.1]
+            ref = fld.legs_clear(a, b, floor_m=floor)
+            np.testing.assert_array_equal(_fan_clear(fld, a, b, floor), ref)
+    assert 0 < ref.mean() < 1
