@@ -258,9 +258,10 @@ def _scale3(v: FloatArray, limit: float) -> FloatArray:
 
 
 def _bound_rows(v: FloatArray, limit: float) -> FloatArray:
-    """``_bound_norm`` of rows (m, 3) in four array operations (the swarm's inner loop)."""
+    """``_bound_norm`` of rows (m, 3) in five array operations (the swarm's inner loop):
+    ``limit / max(limit, |v|)`` is ``min(1, limit / |v|)``, with no division by zero."""
     n = np.sqrt(np.einsum("ij,ij->i", v, v))
-    return v * np.minimum(1.0, limit / np.maximum(n, 1e-12))[:, None]
+    return v * (limit / np.maximum(n, limit))[:, None]
 
 
 def _bound_norm(v: FloatArray, limit: float) -> FloatArray:
