@@ -93,6 +93,12 @@ class Rollout:
     history: FloatArray  # distance to goal after each step
 
 
+def _norm3(v: FloatArray) -> float:
+    """``float(np.linalg.norm(v))`` of one vector (the same ``sqrt(dot(v, v))``) at half the
+    call overhead: the step loop asks it twice a step."""
+    return math.sqrt(float(v @ v))
+
+
 def rollout(field: ObstacleField, step: StepFn, term: Termination, *,
             callback: Callable[..., Any] | None = None, guard: bool = True) -> Rollout:
     """Run ``step`` from the start until arrival, a stall, a collision or the budget.
@@ -113,13 +119,13 @@ def rollout(field: ObstacleField, step: StepFn, term: Termination, *,
             reason = ""
             break
         q_next = field.clip(np.asarray(step(q, t, k), dtype=float))
-        t_next = t + float(np.linalg.norm(q_next - q)) / field.speed_mps
+        t_next = t + _norm3(q_next - q) / field.speed_mps
         if guard and not field.legs_clear(q, q_next, t, t_next):
             reason = f"collision on step {k}"
             break
         q, t = q_next, t_next
         pts.append(q)
-        dist.append(float(np.linalg.norm(goal - q)))
+        dist.append(_norm3(goal - q))
         best.append(min(best[-1], dist[-1]))
         if callback is not None and callback(k, q) is True:
             reason = "stopped by callback"

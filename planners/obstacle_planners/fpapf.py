@@ -382,7 +382,7 @@ class _Stepper:
         return pbest[g]
 
     def __call__(self, q: FloatArray, t: float, k: int) -> FloatArray:
-        d_goal = float(np.linalg.norm(self.goal - q))
+        d_goal = math.sqrt(float((self.goal - q) @ (self.goal - q)))
         if d_goal < self.best - 1.0:
             self.best, self.best_at = d_goal, k
             self.escape_reach = self.p.escape_reach_m
