@@ -184,3 +184,27 @@ def test_step_budget_grows_with_the_route():
     assert Termination(max_steps=5).budget(np.zeros(3), np.array([5000.0, 0, 0])) == 5  # as asked
     with pytest.raises(ValueError):
         Termination(max_steps_per_m=-1)
+
+
+def test_fpapf_escapes_the_pocket_between_two_cylinders():
+    """Two cylinders 3.2 m apart across the route (their 4 m margins overlap in the gap):
+    the swarm is trapped in the pocket (escapes >= 1) and the tabu column sends it around
+    the pair, exact, on every seed (with tabu spheres the swarm fell back in above or
+    below the sphere on the bench's 10,000-cylinder fields)."""
+    from missions.random_field import DEFAULT_HOME
+    from planners.scenario import Bounds, Cylinder, Scenario
+
+    obs = [Cylinder(center=(200.0, 200.0 + s * 7.6), radius=6.0, height=60.0) for s in (-1, 1)]
+    obs += [Cylinder(center=(20.0 + 6 * i, 950.0), radius=2.0, height=10.0) for i in range(62)]  # the index
+    sc = Scenario(name="pocket", kind="obstacles", bounds=Bounds(x=(0, 400), y=(0, 1000), z=(0, 100)),
+                  start=(50.0, 200.0, 15.0), goal=(350.0, 200.0, 15.0), home=DEFAULT_HOME,
+                  obstacles=tuple(obs))
+    assert spatial.cylinder_index(sc) is not None
+    escapes = 0
+    for seed in range(3):
+        r = plan(sc, "fpapf", rng=np.random.default_rng(seed))
+        assert r.status == "exact", r.reason
+        assert geometry.path_collision_free(sc, r.path) and r.metrics["min_clearance"] >= 1.0
+        assert r.metrics["length"] < 1.02 * 300.0
+        escapes += r.extra["escapes"]
+    assert escapes >= 3
