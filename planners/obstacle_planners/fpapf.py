@@ -92,11 +92,14 @@ inside the margins. What we changed, and why:
   iteration), the guard's legs in one batch, and two certificates that skip exact
   tests whose answer they imply (a point at least a margin from every wall
   horizontally carries no penalty; a leg whose middle is more than half its length
-  from every wall meets none). Same evaluations (``nfev``) and the same paths to
-  rounding; on ``bench scale`` (10 seeds) FPAPF's time went from 3.3-7.8x BIT*'s
-  first solution to 2-3x. What is left is the swarm itself: ~100 swarm steps per
-  1,000-cylinder route, each 9 rounds of ~45 array operations on 80 points, which no
-  batching across steps can remove (each step starts where the last one ended).
+  from every wall meets none); the swarm in coordinates relative to q_t, its
+  penalty's constants once per step. Same evaluations (``nfev``) and the same paths to
+  rounding (tested against the reference step); on ``bench scale`` (10 seeds) FPAPF's
+  time went from 3.3-7.8x BIT*'s first solution to 1.5-3.3x. What is left is the swarm
+  itself (about half the plan): ~80 swarm steps per 1,000-cylinder route, each 9
+  rounds of ~35 array operations on 80 points, which no batching across steps can
+  remove (each step starts where the last one ended, each round where the last one
+  left the swarm).
 """
 
 from __future__ import annotations
