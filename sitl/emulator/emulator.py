@@ -298,7 +298,7 @@ class Emulator(SimLoop):
         if world is not None:
             if world_s is not None:
                 world.t, world.started = world_s, True
-            world.step(dt, v.pos, armed=v.armed, height_m=v.height_m)
+            world.step(dt, v.pos, armed=v.armed, height_m=v.height_m, terrain_contact=v.terrain_contact)
 
     def service(self, now: float) -> None:
         """Everything of a tick but the simulation: the link-loss failsafe, mission

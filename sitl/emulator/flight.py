@@ -133,6 +133,14 @@ class Vehicle:
         return self.height_m <= _GROUND_M and self.vel[2] <= 0.05
 
     @property
+    def terrain_contact(self) -> bool:
+        """Touching the ground while flying: armed, not landing, on the ground farther than
+        the acceptance radius from the launch point (the world counts it a collision)."""
+        if not self.armed or self.landing or self.height_m > _GROUND_M:
+            return False
+        return float(np.hypot(*(self.pos[:2] - self.launch[:2]))) > self.limits.acceptance_radius_m
+
+    @property
     def landed_state(self) -> int:
         if self.on_ground and not (self.armed and self._wants_climb()):
             return mav.MAV_LANDED_STATE_ON_GROUND

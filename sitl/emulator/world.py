@@ -37,8 +37,11 @@ Collisions and violations
     static or pop-up cylinder, a moving sphere). A *collision* is a clearance <= 0, a
     *violation* a clearance below ``clearance_m`` or a position inside a radar's
     detection sphere. Each counts once per entry (not per step), while armed and off
-    the ground, and each is announced by a CRITICAL STATUSTEXT. ``EmulatorStatus``
-    exposes the counts (tests and the benchmark read them there).
+    the ground, and each is announced by a CRITICAL STATUSTEXT. Touching the terrain
+    while flying is a collision too (``terrain_contact``: armed, not landing, away from
+    the launch point; the vehicle tells, :attr:`sitl.emulator.flight.Vehicle.terrain_contact`):
+    the flight model stops a vehicle at the ground, where a real one would have crashed.
+    ``EmulatorStatus`` exposes the counts (tests and the benchmark read them there).
 
 Clock: the world's time is simulated seconds since the vehicle first armed (the
 ``MovingObstacle`` convention: time since the vehicle leaves the start); before that
@@ -147,6 +150,7 @@ class World:
         self.log: list[Published] = []
         self._in_collision = False
         self._in_violation = False
+        self._on_terrain = False
         self._last_pos: FloatArray | None = None
         self._last_move: FloatArray | None = None
         self._change_index = -1
@@ -236,8 +240,10 @@ class World:
         d = np.sqrt((rc[:, 0] - x) ** 2 + (rc[:, 1] - y) ** 2 + (rc[:, 2] - z) ** 2) - rr
         return solid, float(d.min())
 
-    def step(self, dt: float, pos: FloatArray, *, armed: bool, height_m: float) -> None:
-        """Advance the world by ``dt`` (after the vehicle's step) and judge ``pos``."""
+    def step(self, dt: float, pos: FloatArray, *, armed: bool, height_m: float,
+             terrain_contact: bool = False) -> None:
+        """Advance the world by ``dt`` (after the vehicle's step) and judge ``pos``;
+        ``terrain_contact``: the vehicle touches the ground while flying (a collision)."""
         if armed and not self.started:
             self.started = True
         if self.started:
@@ -245,6 +251,15 @@ class World:
         if self._last_pos is not None and armed:
             self.odometer_m += float(np.linalg.norm(pos - self._last_pos))
         self._last_pos = np.array(pos, dtype=float)
+        touching = armed and terrain_contact
+        if touching and not self._on_terrain:
+            where = (float(pos[0]), float(pos[1]), float(pos[2]))
+            self.collisions += 1
+            self.min_clearance_m = min(self.min_clearance_m, 0.0)
+            self.incidents.append(Incident("collision", self.t, where, "terrain"))
+            self._texts.append((mav.MAV_SEVERITY_CRITICAL,
+                                f"terrain collision at E{where[0]:.0f} N{where[1]:.0f} U{where[2]:.0f}"))
+        self._on_terrain = touching
         if not (armed and height_m > _AIRBORNE_M):
             self._in_collision = self._in_violation = False
             return

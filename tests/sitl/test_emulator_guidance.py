@@ -1,5 +1,5 @@
 """The emulator's mission guidance: line following along the 3D leg, timed as the fleet
-plan's time parameterisation."""
+plan's time parameterisation, and terrain contact in flight counted as a collision."""
 
 from __future__ import annotations
 
@@ -11,9 +11,12 @@ import pytest
 from missions.convert import flown_path, path_to_mission
 from missions.scenarios import load_scenario
 from planners.scenario import VehicleLimits
-from sitl.emulator.config import config_for_scenario
+from sitl.emulator.config import EmulatorConfig, config_for_scenario
 from sitl.emulator.emulator import SIM_STEP_S, Emulator
+from sitl.emulator.flight import Vehicle
+from sitl.emulator.mission import MissionServer
 from sitl.emulator.models import LineFollowing, corner_speed
+from sitl.emulator.world import World
 from sitl.trajectory import _corner_speeds, time_parameterize
 
 
@@ -120,3 +123,42 @@ def test_corner_speed_is_the_time_parameterisations():
         caps = rng.uniform(1.0, 6.0, size=2)
         want = _corner_speeds(u, caps, a, g.smoothing_s, limits, True)[1]
         assert corner_speed(u[0], u[1], float(caps.min()), limits, g) == pytest.approx(want)
+
+
+def test_terrain_contact_in_flight_is_a_collision_once_per_contact(map1):
+    w = World(map1, map1.home)
+    p = np.array([400.0, 300.0, 650.0])
+    for _ in range(10):
+        w.step(SIM_STEP_S, p, armed=True, height_m=0.0, terrain_contact=True)
+    assert w.collisions == 1 and w.incidents[0].what == "terrain"
+    w.step(SIM_STEP_S, p + [0, 0, 5], armed=True, height_m=5.0)
+    w.step(SIM_STEP_S, p, armed=True, height_m=0.0, terrain_contact=True)
+    assert w.collisions == 2
+    w.step(SIM_STEP_S, p, armed=False, height_m=0.0, terrain_contact=False)
+    assert w.collisions == 2
+
+
+def test_a_leg_into_a_mountainside_is_a_collision_and_takeoff_and_landing_are_not(map1):
+    # 10 m over the launch point to 40 m over it, 350 m east: the mountain there is 650 m high
+    cfg = config_for_scenario(map1, launch_xy=(100.0, 300.0))
+    ground = float(map1.terrain_height(100.0, 300.0))
+    sc = replace(map1, start=(100.0, 300.0, ground + 10.0))
+    into = np.array([[100.0, 300.0, ground + 10.0], [450.0, 300.0, ground + 40.0]])
+    emu, *_ = _fly(sc, into, config=cfg, until=lambda v: v.terrain_contact)
+    emu.step_sim(SIM_STEP_S)
+    assert emu.world is not None and emu.world.collisions == 1
+    assert {i.what for i in emu.world.incidents if i.kind == "collision"} == {"terrain"}
+    # the same launch, over the valley floor instead: takeoff and landing touch the ground, no collision
+    over = np.array([[100.0, 300.0, ground + 10.0], [100.0, 150.0, ground + 20.0]])
+    emu, *_ = _fly(sc, over, config=cfg)
+    assert emu.world is not None and emu.world.collisions == 0
+
+
+def test_a_vehicle_on_the_ground_at_its_launch_point_is_not_in_terrain_contact():
+    v = Vehicle(EmulatorConfig(), MissionServer())
+    assert v.arm() == 0
+    assert v.on_ground and not v.terrain_contact
+    v.pos[:2] = [30.0, 0.0]  # armed on the ground away from the launch point, not landing
+    assert v.terrain_contact
+    v.landing = True
+    assert not v.terrain_contact
