@@ -15,7 +15,11 @@ as fast as the CPU allows). Reported per scenario and size:
 * extra length against each vehicle planned alone: total (sum of lengths / sum of solo
   lengths - 1, mean over runs) and worst vehicle (largest length / solo - 1 over runs);
 * least separation planned (over the planned tracks) and flown (on the emulator);
-* separation losses and collisions on the emulator, missions completed / flown.
+* separation losses and collisions on the emulator, missions completed / flown;
+* offset: the largest difference, over vehicles and flown runs, between when a vehicle
+  passed a waypoint of its path and when its planned timing does (:func:`time_offsets`;
+  vehicles started at their launch time plus :func:`~groundstation.pipeline.fleet.departure_s`,
+  as the ground station starts them).
 
 Runs are serial: time is what is measured.
 """
@@ -61,26 +65,54 @@ class FleetBenchSettings:
         return self.runs if self.fly_runs is None else min(self.fly_runs, self.runs)
 
 
+def time_offsets(ref: Any, track: np.ndarray, start_s: float) -> np.ndarray:
+    """Flown minus planned time (s) at every waypoint of the path as flown (the launch
+    point and touchdown left out): the time the vehicle passes closest to the waypoint
+    (``track``: (k, 4) seconds since its start and position; started ``start_s`` after its
+    launch) minus the time its reference ``ref`` does. Positive: late."""
+    if len(track) == 0:
+        return np.zeros(0)
+    out = []
+    for w in ref.waypoints[1:-1]:
+        flown_t = float(track[int(np.argmin(np.linalg.norm(track[:, 1:] - w, axis=1))), 0]) + start_s
+        out.append(flown_t - float(ref.t[int(np.argmin(np.linalg.norm(ref.pos - w, axis=1)))]))
+    return np.array(out)
+
+
 def _fly(sc: Any, plan: Any) -> dict[str, Any]:
-    """The plan flown on the emulator (offline): separation, losses, collisions, completed."""
+    """The plan flown on the emulator (offline): separation, losses, collisions, completed,
+    and how far each vehicle's flight was from its planned timing."""
+    from dataclasses import replace
+
+    from groundstation.pipeline.fleet import flown
     from missions.convert import path_to_mission
     from planners.fleet import vehicle_scenario
     from sitl.emulator.config import config_for_scenario
     from sitl.emulator.fleet import FleetEmulator, fleet_configs, fly_offline
+    from sitl.fleet import reference_of
 
     ms = plan.members
+    refs = [reference_of(flown(replace(sc, vehicle=m.vehicle.limits or sc.vehicle), m.path),
+                         m.vehicle.limits or sc.vehicle, plan.params.dt) for m in ms]
+    # started at the departure of their timing, as the ground station starts them
+    # (groundstation.pipeline.fleet.departure_s)
+    departures = [float(r.waypoint_times[0]) for r in refs]
     base = config_for_scenario(sc)
     cfgs = fleet_configs(base, len(ms), launch_xy=[(m.path[0][0], m.path[0][1]) for m in ms])
     fe = FleetEmulator(cfgs, "udpin:127.0.0.1:0", scenario=sc, separation_m=plan.params.min_separation_m)
     missions = {c.sysid: path_to_mission(vehicle_scenario(sc, m.vehicle), m.path).items
                 for c, m in zip(cfgs, ms, strict=True)}
-    launches = {c.sysid: m.launch_s for c, m in zip(cfgs, ms, strict=True)}
+    launches = {c.sysid: m.launch_s + d for c, m, d in zip(cfgs, ms, departures, strict=True)}
     longest = max(m.arrival_s for m in ms)
     t0 = time.perf_counter()
     out = fly_offline(fe, missions, launches, max_s=1.5 * longest + 120.0)
     st = out.status
+    offsets = [time_offsets(r, out.tracks.get(c.sysid, np.zeros((0, 4))), d)
+               for c, r, d in zip(cfgs, refs, departures, strict=True)]
+    worst = [float(o[np.argmax(np.abs(o))]) if len(o) else math.nan for o in offsets]
     return {"flown_min_separation_m": st.least_separation_m, "separation_losses": st.separation_losses,
             "collisions": st.collisions, "completed": len(out.completed), "flown": len(ms),
+            "time_offsets_s": worst, "time_offset_s": max((abs(w) for w in worst if math.isfinite(w)), default=math.nan),
             "sim_s": out.sim_s, "fly_wall_s": time.perf_counter() - t0}
 
 
@@ -123,6 +155,7 @@ def _agg(rows: list[dict[str, Any]], n: int) -> dict[str, Any]:
         "separation_losses": sum(int(r["separation_losses"]) for r in flown),
         "collisions": sum(int(r["collisions"]) for r in flown),
         "completed": sum(int(r["completed"]) for r in flown), "missions_flown": sum(int(r["flown"]) for r in flown),
+        "time_offset_s": max(vals("time_offset_s"), default=math.nan),
         "target_plan_s": TARGET_PLAN_S.get(n),
     }
 
@@ -138,7 +171,7 @@ class FleetBenchReport:
 
     def text(self) -> str:
         head = (f"{'scenario':<9} {'n':>3} {'ok':>5} {'plan s':>7} {'max s':>7} {'cpu s':>7} {'extra':>7} {'worst':>7} "
-                f"{'sep plan':>8} {'sep flown':>9} {'losses':>6} {'coll':>5} {'completed':>9}")
+                f"{'sep plan':>8} {'sep flown':>9} {'losses':>6} {'coll':>5} {'completed':>9} {'offset':>7}")
         lines = [head]
         for name, rows in self.table.items():
             for a in rows:
@@ -148,8 +181,13 @@ class FleetBenchReport:
                     f"{a['plan_s_max']:>7.2f} {a['plan_cpu_s_mean']:>7.2f} {100 * a['total_extra_mean']:>6.1f}% {100 * a['worst_extra_max']:>6.1f}% "
                     f"{_f(a['planned_min_separation_m'])} {_f(a['flown_min_separation_m'], 9)} "
                     f"{a['separation_losses'] if a['flown_runs'] else '-':>6} "
-                    f"{a['collisions'] if a['flown_runs'] else '-':>5} {comp:>9}")
+                    f"{a['collisions'] if a['flown_runs'] else '-':>5} {comp:>9} "
+                    f"{_s(a.get('time_offset_s', math.nan))}")
         return "\n".join(lines)
+
+
+def _s(v: float, w: int = 7) -> str:
+    return f"{v:>{w - 2}.1f} s" if math.isfinite(v) else f"{'-':>{w}}"
 
 
 def _f(v: float, w: int = 8) -> str:

@@ -94,6 +94,20 @@ def make_timing(scenario: Scenario):
     return timing
 
 
+def departure_s(v: PlannedVehicle) -> float:
+    """Seconds after its launch time at which vehicle ``v`` is started: when its planned
+    timing leaves the launch point (``waypoint_times_s[0]``; 0 when none is recorded).
+
+    The time parameterisation (:mod:`sitl.trajectory`) keeps the vehicle at rest for the
+    width of its jerk-limiting smoothing (1.5 s at the plan's 0.2 s step: 1.6 s) before
+    its profile leaves the launch point, and only starts creeping before that; an
+    autopilot climbs the moment it is started. Started at the launch time, every vehicle
+    flew that much ahead of its plan (``bench fleet``, map1, before the fix); started at
+    its departure, the emulator passes each waypoint within about a second of the plan.
+    """
+    return float(v.waypoint_times_s[0]) if v.waypoint_times_s else 0.0
+
+
 def run_fleet_plan(scenario: Scenario, vehicles: tuple[FleetVehicle, ...], params: FleetParams, *,
                    rng: np.random.Generator) -> FleetPlan:
     """Plan and deconflict a fleet (invalid fleets, e.g. starts too close: PipelineError)."""
@@ -392,9 +406,10 @@ async def upload_fleet(links: dict[int, Any], fc: FleetCheck, *, force: bool = F
 async def fly_fleet(links: dict[int, Any], fc: FleetCheck, *, time_scale: float = 1.0, force: bool = False,
                     limits: GateLimits | None = None, verify: bool = True, upload_missions: bool = True,
                     timeout_s: float | None = None, on_status: Any = None) -> FleetFlight:
-    """Upload every mission (gated), then start each vehicle at its launch time (the
-    plan's seconds times ``time_scale`` wall seconds: 1 for real vehicles, 1/speedup
-    for an emulator) through the gate at ``start``, and follow all until landed."""
+    """Upload every mission (gated), then start each vehicle at its launch time plus its
+    :func:`departure_s` (the plan's seconds times ``time_scale`` wall seconds: 1 for real
+    vehicles, 1/speedup for an emulator) through the gate at ``start``, and follow all
+    until landed."""
     from groundstation.pipeline.vehicle import fly
 
     verdict = (await upload_fleet(links, fc, force=force, limits=limits, verify=verify) if upload_missions
@@ -407,7 +422,7 @@ async def fly_fleet(links: dict[int, Any], fc: FleetCheck, *, time_scale: float 
     t0 = loop.time()
 
     async def one(v: PlannedVehicle, c: MissionCheck) -> Any:
-        await asyncio.sleep(max(0.0, t0 + v.launch_s * time_scale - loop.time()))
+        await asyncio.sleep(max(0.0, t0 + (v.launch_s + departure_s(v)) * time_scale - loop.time()))
         cb = None if on_status is None else (lambda s, sid=v.sysid: on_status(sid, s))
         return await fly(links[v.sysid], c, force=force, limits=limits, verify=verify, upload_mission=False,
                          timeout_s=timeout_s, on_status=cb)
@@ -621,9 +636,10 @@ class FleetSession:
 
     async def start(self, *, force: bool = False,
                     on_launch: Callable[[int, str, bool], None] | None = None) -> list[str]:
-        """Start every vehicle at its launch time (from now, scaled by :attr:`time_scale`),
-        each through the gate at ``start`` (asked of all before the first is armed, and
-        again at each launch); the fleet's own reasons (separation, timing) are final.
+        """Start every vehicle at its launch time plus its :func:`departure_s` (from now,
+        scaled by :attr:`time_scale`), each through the gate at ``start`` (asked of all
+        before the first is armed, and again at each launch); the fleet's own reasons
+        (separation, timing) are final.
         Returns a line per vehicle; ``on_launch(sysid, message, failed)`` hears each launch."""
         from groundstation.pipeline.errors import Refused
         from groundstation.pipeline.vehicle import start
@@ -641,7 +657,7 @@ class FleetSession:
         t0 = loop.time()
 
         async def launch(pv: PlannedVehicle, chk: MissionCheck) -> None:
-            await asyncio.sleep(max(0.0, t0 + pv.launch_s * self.time_scale - loop.time()))
+            await asyncio.sleep(max(0.0, t0 + (pv.launch_s + departure_s(pv)) * self.time_scale - loop.time()))
             try:
                 await start(links[pv.sysid], chk, force=force, limits=self.limits)
             except Refused as e:
@@ -667,7 +683,7 @@ class FleetSession:
         return f"{name}: " + await command(self._need(sysid), what, seq)
 
 
-__all__ = ["FleetCheck", "OpenedFleet", "TIMING_TOLERANCE_S", "check_fleet", "fleet_gate", "fleet_params", "flown",
+__all__ = ["FleetCheck", "OpenedFleet", "TIMING_TOLERANCE_S", "check_fleet", "fleet_gate", "fleet_params", "flown", "departure_s",
            "is_fleet_plan_file", "load_fleet", "make_timing", "open_fleet_plan", "plan_document", "plan_summary",
            "planned_tracks", "run_fleet_plan", "run_fleet_verify", "separation_reason", "summary_text",
            "timing_reason", "write_fleet_plan", "FleetFlight", "connect_fleet", "upload_fleet", "fly_fleet", "FleetRow", "FleetSession",

@@ -37,7 +37,7 @@ import asyncio
 import math
 import time
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -286,18 +286,21 @@ class FleetEmulator(SimLoop):
         self._closing = close
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class OfflineFlight:
     """A fleet flown by :func:`fly_offline`: the final status, which vehicles completed
-    their mission (landed and disarmed after MISSION_STATE_COMPLETE), and the simulated time."""
+    their mission (landed and disarmed after MISSION_STATE_COMPLETE), the simulated time,
+    and each vehicle's flight (sysid -> (k, 4) rows of seconds since its start and its
+    local position, every ``track_dt_s`` from its start until it disarmed)."""
 
     status: FleetStatus
     completed: tuple[int, ...]
     sim_s: float
+    tracks: dict[int, np.ndarray] = field(default_factory=dict)
 
 
 def fly_offline(fe: FleetEmulator, missions: Mapping[int, Sequence[Any]], launches: Mapping[int, float], *,
-                max_s: float) -> OfflineFlight:
+                max_s: float, track_dt_s: float = 0.2) -> OfflineFlight:
     """Fly ``missions`` (sysid -> mission items) on ``fe``'s vehicles without a link, each
     armed and started at its launch time (simulated seconds), as fast as the CPU allows:
     the benchmark's way to fly many vehicles for many minutes. The vehicles, their mission
@@ -309,27 +312,35 @@ def fly_offline(fe: FleetEmulator, missions: Mapping[int, Sequence[Any]], launch
     for v in fe.vehicles:
         items = tuple(missions.get(v.config.sysid, ()))
         v.missions._replace(int(MissionType.MISSION), items)  # what a completed upload does
-    started: set[int] = set()
+    started: dict[int, float] = {}
     done: set[int] = set()
-    t = 0.0
+    rows: dict[int, list[tuple[float, float, float, float]]] = {v.config.sysid: [] for v in fe.vehicles}
+    every = max(1, int(round(track_dt_s / SIM_STEP_S)))
+    t, k = 0.0, 0
     while t < max_s and len(done) < len(fe.vehicles):
         for v in fe.vehicles:
             sid = v.config.sysid
-            if sid not in started and t >= launches.get(sid, 0.0) and v.missions.items():
+            if sid not in started and t >= launches.get(sid, 0.0) - 1e-9 and v.missions.items():
                 v.vehicle.arm()
                 v.vehicle.start_mission(0)
-                started.add(sid)
+                started[sid] = t
         fe.step(SIM_STEP_S)
         for v in fe.vehicles:
             v.vehicle.events.clear()
         t += SIM_STEP_S
+        k += 1
         for v in fe.vehicles:
             sid = v.config.sysid
-            if sid in started and sid not in done and not v.vehicle.armed:
-                done.add(sid)
+            if sid in started and sid not in done:
+                if k % every == 0 or not v.vehicle.armed:
+                    p = v.vehicle.pos
+                    rows[sid].append((t - started[sid], float(p[0]), float(p[1]), float(p[2])))
+                if not v.vehicle.armed:
+                    done.add(sid)
     complete = tuple(sorted(sid for sid in done if fe.vehicle(sid).missions.current
                             >= len(fe.vehicle(sid).missions.items()) - 1))
-    return OfflineFlight(status=fe.status(), completed=complete, sim_s=t)
+    tracks = {sid: np.array(r, dtype=float).reshape(-1, 4) for sid, r in rows.items()}
+    return OfflineFlight(status=fe.status(), completed=complete, sim_s=t, tracks=tracks)
 
 
 def fleet_emulator(base: EmulatorConfig, urls: Sequence[str], *, vehicles: int = 1, port_per_vehicle: bool = False,
