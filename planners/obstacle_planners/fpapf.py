@@ -176,6 +176,12 @@ class FPAPFParams:
         sampling (``None``: in large fields only, from ``planners.spatial.INDEX_MIN_CYLINDERS``
         cylinders without moving obstacles, so the paper's worlds run the paper's swarm
         step for step).
+    compiled
+        The large static field's swarm (``_Stepper.fast_pso``) as one compiled loop
+        (``planners.obstacle_planners._kernel``, numba) rather than numpy operations: the
+        same random numbers and candidates (to the rounding of a sum's order), ~20x faster.
+        ``None``: compiled when numba is importable; ``True`` requires it; ``False``: numpy.
+        Small fields, prisms and moving obstacles always run the numpy step.
     escape_window, escape_reach_m, escape_max_reach_m, escape_iter
         Local-minimum escape (see the module docstring): after ``escape_window`` (10)
         steps without 1 m of progress, an escape swarm searches the ball of radius 24 m
@@ -209,6 +215,7 @@ class FPAPFParams:
     shortcut_clearance_m: float = 2.0
     shortcut_horizon_m: float = 400.0
     free_space_closed_form: bool | None = None
+    compiled: bool | None = None
     escape_window: int = 10
     escape_reach_m: float = 24.0
     escape_max_reach_m: float = 192.0
@@ -267,6 +274,22 @@ def _bound_rows(v: FloatArray, limit: float) -> FloatArray:
     return v * (limit / np.maximum(n, limit))[:, None]
 
 
+_EMPTY = np.zeros(0)
+
+
+def _compiled_swarm(compiled: bool | None) -> Callable[..., FloatArray] | None:
+    """The compiled swarm (``_kernel.swarm``) if asked and numba is importable."""
+    if compiled is False:
+        return None
+    try:
+        from planners.obstacle_planners._kernel import swarm
+    except ImportError:
+        if compiled:
+            raise ValueError("FPAPFParams(compiled=True) needs numba (pip install numba)") from None
+        return None
+    return swarm  # type: ignore[no-any-return]
+
+
 def _bound_norm(v: FloatArray, limit: float) -> FloatArray:
     """Scale vectors (..., 3) down to at most ``limit`` long."""
     n = np.sqrt(np.einsum("...i,...i->...", v, v))[..., None]
@@ -303,6 +326,7 @@ class _Stepper:
                      and prisms.prism_set(field_.scenario) is None)
         self.table = cylinder_table(field_.index) if self.fast and field_.index is not None else None
         self.centres = None if self.table is None else self.table[:, 0] + 1j * self.table[:, 1]
+        self.kernel = _compiled_swarm(p.compiled) if self.fast else None
 
     def penalty(self, x: FloatArray, q: FloatArray, t: float, near: ObstacleField | None = None) -> FloatArray:
         """sum_k P_k at candidates x (m, 3) and at the middle of the legs q -> x."""
@@ -455,6 +479,8 @@ class _Stepper:
         p, rng, f = self.p, self.rng, self.f
         pop, reach = p.pop_size, p.reach_m
         lo, hi, g_rel = f.lo - q, f.hi - q, self.goal - q
+        if self.kernel is not None:
+            return self.kernel_pso(center, q, near)
         y = np.minimum(np.maximum(_bound_rows(center - q + p.sigma * rng.standard_normal((pop, 3)), reach),
                                   lo), hi)
         y[0] = center - q
@@ -483,6 +509,28 @@ class _Stepper:
             g = int(pbest_f.argmin())
         self.nfev += pop * (p.pso_iter + 1)
         return q + pbest[g]
+
+    def kernel_pso(self, center: FloatArray, q: FloatArray, near: NearCylinders) -> FloatArray:
+        """``fast_pso``'s swarm in the compiled kernel: the same draws from the same
+        generator, in the same order (the initial cloud, then every update's r1, r2)."""
+        p, rng, f = self.p, self.rng, self.f
+        assert self.kernel is not None
+        pop = p.pop_size
+        normals = rng.standard_normal((pop, 3))
+        r12 = rng.random((p.pso_iter, 2, pop))  # the numpy path's (iters, 2, pop, 1) stream
+        if self.tabu:
+            tabu = np.asarray(self.tabu)
+            tzr, tzi, tabu_r = tabu[:, 0] - q[0], tabu[:, 1] - q[1], np.asarray(self.tabu_r)
+        else:
+            tzr = tzi = tabu_r = _EMPTY
+        y = self.kernel(center - q, normals, r12, f.lo - q, f.hi - q, self.goal - q,
+                        near.cz.real - q[0], near.cz.imag - q[1], np.ascontiguousarray(near.r), near.h - q[2],
+                        float(q[2]),
+                        tzr, tzi, tabu_r, p.safety_margin_m, p.penalty_per_m,
+                        p.penalty_per_m * p.safety_margin_m + p.collision_penalty,
+                        p.sigma, p.reach_m, p.pso_w, p.pso_c1, p.pso_c2)
+        self.nfev += pop * (p.pso_iter + 1)
+        return q + y
 
     def known_optimum(self, q: FloatArray, t: float) -> FloatArray | None:
         """The swarm's optimum when it is known: the reach ball's point nearest the goal,
