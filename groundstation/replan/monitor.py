@@ -34,7 +34,13 @@ from numpy.typing import NDArray
 
 from groundstation.link.errors import LinkError
 from groundstation.replan.knowledge import Knowledge
-from groundstation.replan.predict import Conflict, ReplanParams, first_conflict, timed_samples
+from groundstation.replan.predict import (
+    Conflict,
+    ReplanParams,
+    conflict_to_act_on,
+    first_conflict,
+    timed_samples,
+)
 from groundstation.replan.replanner import Route, replan, route_of, static_part
 from planners.scenario import Scenario
 
@@ -229,7 +235,7 @@ class ReplanMonitor:
                 holds[1] = max(holds[1] - (now_sim - self._arrived[key]), 0.0)
         pts, tau = timed_samples(remaining, self.static.vehicle, spacing_m=self.params.spacing_m,
                                  horizon_s=math.inf, holds=holds)
-        c = first_conflict(pts, tau, now_sim, self.knowledge, self.params)
+        c = conflict_to_act_on(pts, tau, now_sim, self.knowledge, self.params)
         if c is None or now_sim - self._last_replan_sim < self.params.replan_interval_s:
             return
         await self._replan(pos, now_sim, remaining, c, resume=False)

@@ -20,7 +20,7 @@ horizontal length at cruise speed and its climb or descent at the climb / descen
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from numpy.typing import NDArray
@@ -45,6 +45,14 @@ class ReplanParams:
         short enough that the margin grown with the extrapolation (8 + 3 + 1.5 x 12 =
         29 m) is not mostly spurious: at 20 s it is 41 m, where Env 4's obstacles turn
         back on their ellipses (docs/replanning.md compares 12 and 20 s).
+    act_s
+        A conflict with traffic starts a replan only this far ahead (vehicle seconds):
+        8 s; candidates are still checked to the horizon. None: the horizon. Env 4's
+        flights (docs/replanning.md) with replans for every conflict within 12 s
+        replanned 14 times each, nearly all for conflicts 11-12 s ahead at the grown
+        margin's far edge (29 m), which the next reports mostly took back; acting
+        within 8 s replanned 7 times and flew 17 % longer than the oracle against 20 %;
+        within 6 s a flight in four was cornered (no wait or repair left) and hit.
     margin_m
         Clearance added to every known zone and track: 3 m (the emulator's violation
         limit of 1 m plus 2 m of GNSS and tracking error).
@@ -108,9 +116,15 @@ class ReplanParams:
         Against traffic, the waits at the lead point tried before any new route (vehicle
         seconds): 2, 4, 6, 9, 12 s; a target crossing at 3 m/s clears a 22 m wide
         conflict zone in 7 s.
+    wait_slack_s
+        A wait is taken only if the route is clear with it and with it this much
+        longer (vehicle seconds): 2 s, ten reports at 5 Hz. A wait that only just
+        clears is undone by the next report that moves the prediction (env4's flights
+        replanned 2, 4, 6, 9, 12 s waits a second apart); 0 takes the shortest.
     """
 
     horizon_s: float = 12.0
+    act_s: float | None = 8.0
     margin_m: float = 3.0
     margin_growth_mps: float = 1.5
     prediction: str = "ctrv"
@@ -131,6 +145,7 @@ class ReplanParams:
     retry_s: float = 0.5
     track_timeout_s: float = 5.0
     waits_s: tuple[float, ...] = (2.0, 4.0, 6.0, 9.0, 12.0)
+    wait_slack_s: float = 2.0
 
     def __post_init__(self) -> None:
         for name in ("horizon_s", "traffic_radius_m", "lead_s", "expected_latency_s", "spacing_m",
@@ -138,7 +153,9 @@ class ReplanParams:
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0):
                 raise ValueError(f"{name} must be a positive number, got {v}")
-        for name in ("margin_m", "margin_growth_mps"):
+        if self.act_s is not None and not (math.isfinite(self.act_s) and self.act_s > 0):
+            raise ValueError(f"act_s must be a positive number or None, got {self.act_s}")
+        for name in ("margin_m", "margin_growth_mps", "wait_slack_s"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0):
                 raise ValueError(f"{name} must be >= 0, got {v}")
@@ -255,6 +272,16 @@ def first_conflict(points: FloatArray, tau: FloatArray, now_sim: float, knowledg
                 best = Conflict(what="traffic", ident=tr.icao, tau_s=float(tau[k]),
                                 point=_tuple(points[k]), reveal_wall_s=tr.wall_s, reveal_sim_s=tr.sim_s)
     return best
+
+
+def conflict_to_act_on(points: FloatArray, tau: FloatArray, now_sim: float, knowledge: Knowledge,
+                       params: ReplanParams) -> Conflict | None:
+    """The conflict the monitor replans for: with a known zone anywhere on the timed
+    route, with traffic only within ``params.act_s`` (:func:`first_conflict` with the
+    horizon cut to it; candidates are checked to the full horizon)."""
+    if params.act_s is not None and params.act_s < params.horizon_s:
+        params = replace(params, horizon_s=params.act_s)
+    return first_conflict(points, tau, now_sim, knowledge, params)
 
 
 def point_at_time(route: FloatArray, limits: VehicleLimits, t_s: float,

@@ -28,8 +28,11 @@ from planners.scenario import Scenario
 
 FloatArray = NDArray[np.float64]
 #: Via points at these multiples of the conflict object's reach from its centre (the
-#: reach holds the margins already: the nearest that passes the checks is the shortest)
-REACH_MULTIPLES = (1.0, 1.2, 1.5, 2.0, 2.7)
+#: reach holds the margins already: the nearest that passes the checks is the shortest).
+#: Below 1: the reach is that of the conflict's time, and a moving target has moved on by
+#: the time the vehicle passes the via point; every candidate is checked on its own timing
+#: (``first_conflict``), so a nearer one that passes is as safe and shorter.
+REACH_MULTIPLES = (0.5, 0.7, 0.85, 1.0, 1.2, 1.5, 2.0, 2.7)
 
 
 def _unit(v: FloatArray) -> FloatArray | None:

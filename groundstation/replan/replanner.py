@@ -222,11 +222,17 @@ def replan(static: Scenario, knowledge: Knowledge, *, now_sim: float, vehicle_po
         # Let it pass: the remaining route unchanged, with a wait at the lead point (the
         # answer to crossing traffic that costs no length)
         full = np.vstack([vehicle_pos[None], lead[None], remaining[nxt:]])
-        for wait_s in params.waits_s:
+        def clear(wait_s: float) -> bool:
             pts, tau = timed_samples(full, lim, spacing_m=params.spacing_m, horizon_s=math.inf,
                                      holds={1: wait_s})
-            if first_conflict(pts, tau, now_sim, knowledge, params, escaping=True) is not None:
-                continue
+            return first_conflict(pts, tau, now_sim, knowledge, params, escaping=True) is None
+
+        # the window must stay open wait_slack_s longer (a wait that only just clears is
+        # replaced a report later, when the prediction has moved); failing that, the
+        # shortest wait that clears at all (better than a repair or a hold)
+        slack = [w for w in params.waits_s if clear(w) and clear(w + params.wait_slack_s)]
+        ok = slack if slack or params.wait_slack_s <= 0 else [w for w in params.waits_s if clear(w)]
+        for wait_s in ok[:1]:
             t0 = time.perf_counter()
             chk, why = _gate(static, knowledge, full, lands, rng, hold_at={1: wait_s})
             t_gate += time.perf_counter() - t0
@@ -235,8 +241,7 @@ def replan(static: Scenario, knowledge: Knowledge, *, now_sim: float, vehicle_po
                 return ReplanOutcome(ok=True, reason="", path=full, check=chk, first_seq=first,
                                      how=f"wait {wait_s:g} s", plan_s=0.0, gate_s=t_gate)
             reasons.append(f"wait: {why}")
-            break
-        else:
+        if not ok:
             reasons.append("wait: no wait up to "
                            f"{max(params.waits_s):g} s lets the traffic pass")
     if conflict is not None and params.local_repair:

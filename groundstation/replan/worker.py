@@ -107,6 +107,17 @@ class ReplanWorker:
         self.close()
 
 
+def slim(out: Any) -> Any:
+    """The outcome without the flyability simulation's time series (``check.report``): the
+    verdict is in ``check`` already and the monitor uses only the mission; on map1's
+    2 km route the series are 2.7 MB of pickle to pass through the pipe."""
+    from dataclasses import replace
+
+    if getattr(out, "check", None) is None or out.check.report is None:
+        return out
+    return replace(out, check=replace(out.check, report=None))
+
+
 def _child_main() -> None:
     out = os.dup(1)
     os.dup2(2, 1)  # a print must not corrupt the pipe
@@ -125,7 +136,7 @@ def _child_main() -> None:
                     warm_up(value)
                 tx.send(("ok", None))
             elif kind == "replan":
-                tx.send(("ok", replan(**value)))
+                tx.send(("ok", slim(replan(**value))))
             else:
                 tx.send(("error", f"unknown request {kind!r}"))
         except Exception as e:  # handed to the caller, which holds the vehicle

@@ -6,7 +6,7 @@ scenario is what the replanner plans on), on the app's asyncio loop like every o
 MAVLink exchange; the planner runs in a worker thread (the monitor's own). Each replan
 is shown as a notification (its record's line) and drawn on the map with what the ground
 station knows (:func:`map_overlay`, pure): the known zones' outlines, each track's
-predicted line, the predicted conflict (the map's red mark) and the new route.
+predicted path, the predicted conflict (the map's red mark) and the new route.
 
 The screen needs one hook: :func:`install` (idempotent) binds ``P`` on it and returns the
 ``(key, what)`` row of :meth:`ScenarioScreen.flight_controls`.
@@ -29,7 +29,8 @@ KEY = "P"
 ROUTE_COLOUR = "bright_green"
 KNOWN_COLOUR = "red"
 _CIRCLE_POINTS = 24
-_TRACK_AHEAD_S = 10.0  # a track's predicted line drawn this far ahead
+_TRACK_AHEAD_S = 10.0  # a track's predicted path drawn this far ahead
+_TRACK_POINTS = 11  # ... as this many points (one a second)
 
 
 @dataclass(frozen=True)
@@ -53,7 +54,8 @@ def map_overlay(record: Any) -> Overlay:
         top = z.height if z.kind == "cylinder" else z.center[2]
         paths.append((f"zone {kz.ident}", KNOWN_COLOUR, _circle(z.center[0], z.center[1], z.radius, top)))
     for tr in record.known_tracks:
-        ahead = np.array([tr.pos, np.asarray(tr.pos) + _TRACK_AHEAD_S * np.asarray(tr.vel)], dtype=float)
+        # where the ground station predicts it (CTRV: an arc of its turn; a line when straight)
+        ahead = np.asarray(tr.predict(tr.sim_s + np.linspace(0.0, _TRACK_AHEAD_S, _TRACK_POINTS)), dtype=float)
         paths.append((tr.callsign or f"{tr.icao:06X}", KNOWN_COLOUR, ahead))
     if record.new_route is not None and record.outcome in ("replanned", "resumed"):
         paths.append(("replan", ROUTE_COLOUR, np.asarray(record.new_route, dtype=float)))

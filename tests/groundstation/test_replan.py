@@ -105,10 +105,12 @@ def _crossing() -> object:
     """Open field; one sphere crossing the straight route start -> goal, timed to meet the
     vehicle (an ellipse so wide its arc near the route is a straight line)."""
     sc = load_scenario("env4")
-    # x = -390 + 500 cos(w t + 0.533): at x = 10 (the route) 18.5 s after arming, when the
-    # vehicle flying straight at 20 m crosses y = 90; 3 m/s westwards
-    mo = MovingObstacle(center=(-390.0, 90.0, 20.0), semi_axes=(500.0, 1.0), period_s=1047.0, radius=6.0,
-                        phase=0.533)
+    # x = -390 + 500 cos(w t + 0.550): at x = 10 (the route) 15.6 s after arming, when the
+    # vehicle, climbing along the line from the start on the ground to the goal at 20 m
+    # (the emulator follows the leg, sitl/emulator/flight.py at 8aeab22), crosses y = 90
+    # at 11 m; 3 m/s westwards
+    mo = MovingObstacle(center=(-390.0, 90.0, 11.0), semi_axes=(500.0, 1.0), period_s=1047.0, radius=6.0,
+                        phase=0.550)
     return dataclasses.replace(sc, name="crossing", start=(10.0, 10.0, 0.0), goal=(10.0, 170.0, 20.0),
                                moving_obstacles=(mo,))
 
@@ -439,3 +441,5 @@ def test_the_replanning_process_answers_as_the_replanner_in_this_process():
     assert here.ok and there.ok and there.how == here.how
     assert np.allclose(there.path, here.path)
     assert [it.command for it in there.check.mission.items] == [it.command for it in here.check.mission.items]
+    # the flyability series stay in the child (2.7 MB of pickle on map1): the verdict comes back
+    assert there.check.report is None and here.check.report is not None and not there.check.reasons

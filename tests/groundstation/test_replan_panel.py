@@ -3,6 +3,8 @@ a replan, and what the switch says when it cannot start."""
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
 from groundstation.replan.knowledge import KnownZone, Track
@@ -30,10 +32,16 @@ def test_the_map_shows_the_known_zone_the_tracks_line_the_conflict_and_the_new_r
     colour, ring = by["zone 2"]
     assert colour == KNOWN_COLOUR and np.allclose(np.hypot(ring[:, 0] - 50.0, ring[:, 1] - 60.0), 8.0)
     colour, line = by["OBST1"]
-    assert np.allclose(line, [[10.0, 20.0, 15.0], [30.0, 20.0, 15.0]])  # 10 s ahead at 2 m/s
+    assert np.allclose(line[[0, -1]], [[10.0, 20.0, 15.0], [30.0, 20.0, 15.0]])  # 10 s ahead at 2 m/s
     colour, route = by["replan"]
     assert colour == ROUTE_COLOUR and np.allclose(route[1], [30.0, 60.0, 20.0])
     assert np.allclose(ov.conflict, [50.0, 52.0, 20.0])
+    # a turning track is drawn on its predicted arc (CTRV), not on its tangent
+    rec = _record()
+    turning = dataclasses.replace(rec.known_tracks[0], turn_rate_rps=0.2)
+    arc = {label: pts for label, _, pts in map_overlay(dataclasses.replace(rec, known_tracks=(turning,))).paths}["OBST1"]
+    assert np.allclose(arc, turning.predict(turning.sim_s + np.linspace(0.0, 10.0, len(arc))))
+    assert arc[-1, 1] > 25.0  # turned left (counter-clockwise) by 2 rad over 10 s
     held = map_overlay(_record("hold"))
     assert "replan" not in {label for label, _, _ in held.paths} and held.conflict is not None
 

@@ -125,3 +125,71 @@ def test_the_prediction_model_is_a_checked_parameter():
         ReplanParams(prediction="kalman")
     with pytest.raises(ValueError, match="prediction"):
         Knowledge(home=load_scenario("env4").home, prediction="straight")
+
+
+# ----------------------------------------------------------------------------- acting on it
+def _crossing(kn: Knowledge, y: float, speed: float = 3.0) -> None:
+    """A target flying west at 20 m that crosses the route (x = 0, north at 5 m/s) at
+    ``y`` when the vehicle gets there (y / 5 s)."""
+    kn.tracks[1] = Track(icao=1, callsign="X", pos=np.array([speed * y / 5.0, y, 20.0]),
+                         vel=np.array([-speed, 0.0, 0.0]), sim_s=0.0, wall_s=0.0)
+
+
+def test_traffic_is_acted_on_within_act_s_and_zones_anywhere():
+    from groundstation.replan.knowledge import KnownZone
+    from groundstation.replan.predict import conflict_to_act_on, timed_samples
+    from planners.scenario import TimedZone, VehicleLimits
+
+    kn = Knowledge(home=load_scenario("env4").home)
+    route = np.array([[0.0, 0.0, 20.0], [0.0, 300.0, 20.0]])
+    pts, tau = timed_samples(route, VehicleLimits(), spacing_m=1.0, horizon_s=math.inf)
+    _crossing(kn, 50.0)  # the vehicle passes y = 50 at 10 s, the target crosses it at 10 s
+    assert ReplanParams().act_s == 8.0 and ReplanParams().horizon_s == 12.0
+    p = ReplanParams(margin_m=0.0, margin_growth_mps=0.0, traffic_radius_m=5.0)
+    c = conflict_to_act_on(pts, tau, 0.0, kn, p)
+    assert c is None  # within the horizon, not yet within 8 s
+    c = conflict_to_act_on(pts, tau, 0.0, kn, dataclasses.replace(p, act_s=None))
+    assert c is not None and c.what == "traffic" and 3.0 < c.tau_s <= 12.0
+    _crossing(kn, 30.0)  # met at 6 s: acted on
+    c = conflict_to_act_on(pts, tau, 0.0, kn, p)
+    assert c is not None and c.what == "traffic" and c.tau_s <= 8.0
+    del kn.tracks[1]
+    kn.zones[1] = KnownZone(ident=1, zone=TimedZone(kind="cylinder", center=(0.0, 250.0, 0.0), radius=5.0,
+                                                     height=40.0), sim_s=0.0, wall_s=0.0)
+    c = conflict_to_act_on(pts, tau, 0.0, kn, p)
+    assert c is not None and c.what == "zone" and c.tau_s > 40.0  # a zone: however far ahead
+    with pytest.raises(ValueError, match="act_s"):
+        ReplanParams(act_s=0.0)
+
+
+def test_a_wait_is_taken_only_when_it_still_clears_with_the_slack():
+    from groundstation.replan.predict import first_conflict, timed_samples
+    from groundstation.replan.replanner import replan, static_part
+
+    st = static_part(load_scenario("env4"))
+    # the vehicle reaches y = 40 at 6 s plus its wait (lead point at 2 s, y = 20); two
+    # targets cross there at 6 s and 10.5 s: a 2 s wait slips between them, with 2 s of
+    # slack it is not enough (4 s meets the second one) and the wait is longer
+    route = np.array([[20.0, 10.0, 20.0], [20.0, 190.0, 20.0]])
+    kn = Knowledge(home=st.home)
+    for i, t_cross in enumerate((6.0, 10.5)):
+        kn.tracks[i] = Track(icao=i, callsign="X", pos=np.array([20.0 + 3.0 * t_cross, 40.0, 20.0]),
+                             vel=np.array([-3.0, 0.0, 0.0]), sim_s=0.0, wall_s=0.0)
+    lim = st.vehicle
+    got = {}
+    for slack in (0.0, 2.0):
+        p = ReplanParams(wait_slack_s=slack, local_repair=False, plan_budget_s=0.01, margin_m=0.0,
+                         margin_growth_mps=0.0, traffic_radius_m=5.0, horizon_s=30.0)
+        pts, tau = timed_samples(route, lim, spacing_m=1.0, horizon_s=math.inf)
+        c = first_conflict(pts, tau, 0.0, kn, p)
+        assert c is not None and c.what == "traffic"
+        out = replan(st, kn, now_sim=0.0, vehicle_pos=route[0], remaining=route, conflict=c, params=p,
+                     lead_s=2.0, lands=True, rng=np.random.default_rng(0))
+        assert out.ok and out.how.startswith("wait "), (out.how, out.reason)
+        w = float(out.how.split()[1])
+        got[slack] = w
+        # the chosen wait, and with the slack that much longer, both clear the traffic
+        for extra in (0.0, slack):
+            pts, tau = timed_samples(out.path, lim, spacing_m=1.0, horizon_s=math.inf, holds={1: w + extra})
+            assert first_conflict(pts, tau, 0.0, kn, p, escaping=True) is None, (slack, w, extra)
+    assert got[0.0] == 2.0 and got[2.0] > 4.0, got
