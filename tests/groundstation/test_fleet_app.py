@@ -12,21 +12,13 @@ import pytest
 from rich.text import Text
 
 from groundstation.pipeline import fleet as fl
-from groundstation.pipeline.opening import load_scenario
 from planners.fleet import FleetVehicle
 from sitl.emulator.modes import FlightMode
 
 sys.path.insert(0, str(Path(__file__).parent))
+from _fleet import planned_fleet  # noqa: E402
 from _pilot import errors, messages, wait_until  # noqa: E402
 
-FIELD = """name = "field"
-kind = "obstacles"
-bounds = { x = [0, 200], y = [0, 200], z = [0, 60] }
-start = [10, 100, 10]
-goal = [190, 100, 10]
-home = { lat = 47.397742, lon = 8.545594, alt = 488.0 }
-obstacles = [{ center = [100, 30], height = 20, radius = 3 }]
-"""
 #: Three vehicles crossing the field's centre (east, north, and west again).
 FLEET = (FleetVehicle(name="east", sysid=1, start=(10, 100, 10), goal=(190, 100, 10)),
          FleetVehicle(name="north", sysid=2, start=(100, 10, 10), goal=(100, 190, 10)),
@@ -35,14 +27,7 @@ FLEET = (FleetVehicle(name="east", sysid=1, start=(10, 100, 10), goal=(190, 100,
 
 @pytest.fixture(scope="module")
 def fleet_plan(tmp_path_factory) -> Path:
-    d = tmp_path_factory.mktemp("fleetapp")
-    (d / "field.toml").write_text(FIELD)
-    sc = load_scenario(d / "field.toml")
-    plan = fl.run_fleet_plan(sc, FLEET, fl.fleet_params(), rng=np.random.default_rng(1))
-    assert plan.success, plan.reason
-    out = d / "fleet.json"
-    fl.write_fleet_plan(out, fl.plan_document(plan, sc, scenario_ref=str(d / "field.toml"), seed=1))
-    return out
+    return planned_fleet(tmp_path_factory.mktemp("fleetapp"), FLEET, seed=1)[1]
 
 
 def test_nearest_separations_and_the_table_cells():

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import json
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -12,18 +14,11 @@ import groundstation.cli  # noqa: F401
 from groundstation.cli.app import UserError, app
 from groundstation.pipeline import fleet as fl
 
+sys.path.insert(0, str(Path(__file__).parent))
+from _fleet import FIELD  # noqa: E402
+
 runner = CliRunner()
 
-#: An open 200 m field: nothing in the way, so two vehicles crossing at its centre at the
-#: same speed meet there unless deconflicted.
-FIELD = """name = "field"
-kind = "obstacles"
-bounds = { x = [0, 200], y = [0, 200], z = [0, 60] }
-start = [10, 100, 10]
-goal = [190, 100, 10]
-home = { lat = 47.397742, lon = 8.545594, alt = 488.0 }
-obstacles = [{ center = [100, 30], height = 20, radius = 3 }]
-"""
 CROSS = """strategy = "delay"
 [[vehicle]]
 name = "east"

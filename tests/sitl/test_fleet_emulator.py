@@ -12,13 +12,15 @@ import numpy as np
 import pytest
 
 from groundstation.pipeline import fleet as fl
-from missions.fleetfile import FleetSpec, dumps
 from planners.fleet import FleetVehicle
 from sitl.emulator.config import config_for_scenario
 from sitl.emulator.fleet import FleetEmulator, FleetEmulatorThread, fleet_configs
 
 sys.path.insert(0, str(Path(__file__).parent))
 from _clients import free_port, mavsdk_system, wait_for  # noqa: E402
+
+sys.path.insert(0, str(Path(__file__).parents[1] / "groundstation"))
+from _fleet import planned_fleet  # noqa: E402
 
 SPEEDUP = 8.0
 
@@ -37,18 +39,8 @@ SWAP = (FleetVehicle(name="a", sysid=1, start=(10, 100, 10), goal=(190, 100, 10)
 
 @pytest.fixture(scope="module")
 def corridor_plan(tmp_path_factory):
-    d = tmp_path_factory.mktemp("corridor")
-    (d / "corridor.toml").write_text(CORRIDOR)
-    (d / "swap.toml").write_text(dumps(FleetSpec(vehicles=SWAP)))
-    from groundstation.pipeline.opening import load_scenario
-
-    sc = load_scenario(d / "corridor.toml")
-    spec = fl.load_fleet(d / "swap.toml")
-    plan = fl.run_fleet_plan(sc, spec.vehicles, fl.fleet_params(spec), rng=np.random.default_rng(4))
-    assert plan.success, plan.reason
-    out = d / "plan.json"
-    fl.write_fleet_plan(out, fl.plan_document(plan, sc, scenario_ref=str(d / "corridor.toml"), seed=4))
-    return sc, out
+    return planned_fleet(tmp_path_factory.mktemp("corridor"), SWAP, seed=4, scenario_text=CORRIDOR, name="corridor",
+                         fleet_file=True)
 
 
 @pytest.mark.slow  # two emulated flights over UDP: about a minute on two busy cores
