@@ -10,6 +10,12 @@ altitude datum is ``config.home`` (z is altitude above ``home.alt``); the ground
 scenario's terrain (flat z = 0 without one); the vehicle starts at the *launch point*, the
 ground under ``config.launch_xy``, which is the MAVLink home. Relative-altitude items are
 above the launch point, AMSL items above sea level, terrain items above the ground.
+
+Guidance: in MISSION mode a waypoint is flown along the straight 3D leg from the previous
+waypoint (:func:`~sitl.emulator.models.leg_velocity`, line following as ArduPilot's
+``AC_WPNav`` and PX4's ``FlightTaskAuto`` do), at the speed the fleet plan's time
+parameterisation gives the leg; takeoff, landing, RTL and HOLD fly straight at their
+target (:func:`~sitl.emulator.models.approach_velocity`).
 """
 
 from __future__ import annotations
