@@ -134,4 +134,244 @@ def swarm(center: FloatArray, normals: FloatArray, r12: FloatArray, lo: FloatArr
     return pbest[g].copy()
 
 
-__all__ = ["swarm"]
+# -- the whole large-field step, given the field's grid ---------------------------------------
+#: Indices of ``fast_step``'s parameter vector (``step_params``).
+K_ATT, K_REP, ZETA, SIGMA, MAX_STEP, REACH, MARGIN, PER_M, COLLISION, ALPHA, W, C1, C2, NEAR_R = range(14)
+
+
+@njit(cache=True)
+def near_set(start: NDArray[np.intp], items: NDArray[np.intp], grid: FloatArray, table: FloatArray,
+             qx: float, qy: float, radius: float) -> NDArray[np.intp]:  # pragma: no cover - compiled
+    """Sorted indices of the cylinders whose wall is within ``radius`` of (qx, qy)
+    horizontally (``CylinderIndex.within``'s set: ``hypot(q - c) - r <= radius``), from the
+    uniform grid ``grid = (x0, y0, cell, nx, ny, r_max)`` (:func:`cylinder_grid`)."""
+    x0, y0, cell, nx, ny, r_max = grid[0], grid[1], grid[2], int(grid[3]), int(grid[4]), grid[5]
+    reach = radius + r_max + 1e-6
+    i0, i1 = max(int(math.floor((qx - reach - x0) / cell)), 0), min(int(math.floor((qx + reach - x0) / cell)), nx - 1)
+    j0, j1 = max(int(math.floor((qy - reach - y0) / cell)), 0), min(int(math.floor((qy + reach - y0) / cell)), ny - 1)
+    n = 0
+    for i in range(i0, i1 + 1):
+        for j in range(j0, j1 + 1):
+            n += start[i * ny + j + 1] - start[i * ny + j]
+    out = np.empty(n, np.intp)
+    k = 0
+    for i in range(i0, i1 + 1):
+        for j in range(j0, j1 + 1):
+            for s in range(start[i * ny + j], start[i * ny + j + 1]):
+                c = items[s]
+                if math.hypot(qx - table[c, 0], qy - table[c, 1]) - table[c, 2] <= radius:
+                    m = k  # insertion sort: a handful of cylinders
+                    while m > 0 and out[m - 1] > c:
+                        out[m] = out[m - 1]
+                        m -= 1
+                    out[m] = c
+                    k += 1
+    return out[:k]
+
+
+@njit(cache=True)
+def free_run(start: NDArray[np.intp], items: NDArray[np.intp], grid: FloatArray, table: FloatArray,
+             q: FloatArray, step: FloatArray, radius: float, max_steps: int) -> int:  # pragma: no cover
+    """``_near.free_run_steps`` on the grid: how many of ``q + j step`` (j = 1..max_steps) in
+    a row have no cylinder wall within ``radius`` horizontally. The same ray cast (the
+    first whole j inside a grown circle, over every cylinder the run can meet), walked in
+    chunks of about a grid cell, stopping at the first chunk that ends past a hit."""
+    if max_steps <= 0:
+        return 0
+    x0, y0, cell, nx, ny, r_max = grid[0], grid[1], grid[2], int(grid[3]), int(grid[4]), grid[5]
+    sx, sy = step[0], step[1]
+    aa = sx * sx + sy * sy
+    if aa == 0.0:
+        return 0 if near_set(start, items, grid, table, q[0], q[1], radius).size else max_steps
+    grow = radius + r_max + 1e-6
+    chunk = max(1, int(cell / math.sqrt(aa)))
+    best = math.inf
+    ja = 0
+    while ja < max_steps:
+        jb = min(max_steps, ja + chunk)
+        ax, ay, bx, by = q[0] + ja * sx, q[1] + ja * sy, q[0] + jb * sx, q[1] + jb * sy
+        i0 = max(int(math.floor((min(ax, bx) - grow - x0) / cell)), 0)
+        i1 = min(int(math.floor((max(ax, bx) + grow - x0) / cell)), nx - 1)
+        j0 = max(int(math.floor((min(ay, by) - grow - y0) / cell)), 0)
+        j1 = min(int(math.floor((max(ay, by) + grow - y0) / cell)), ny - 1)
+        for i in range(i0, i1 + 1):
+            for j in range(j0, j1 + 1):
+                for s in range(start[i * ny + j], start[i * ny + j + 1]):
+                    c = items[s]
+                    ox, oy = q[0] - table[c, 0], q[1] - table[c, 1]
+                    rr = table[c, 2] + radius
+                    bb = ox * sx + oy * sy
+                    disc = bb * bb - aa * (ox * ox + oy * oy - rr * rr)
+                    if disc >= 0.0:
+                        root = math.sqrt(disc)
+                        first = max(math.ceil((-bb - root) / aa), 1.0)
+                        if first <= (-bb + root) / aa and first < best:
+                            best = first
+        if best <= jb:
+            return int(min(float(max_steps), best - 1.0))
+        ja = jb
+    return max_steps
+
+
+@njit(cache=True)
+def _scale(vx: float, vy: float, vz: float, limit: float) -> tuple[float, float, float]:  # pragma: no cover
+    """``fpapf._scale3``: the vector scaled to at most ``limit`` long."""
+    s = min(1.0, limit / max(math.sqrt(vx * vx + vy * vy + vz * vz), 1e-12))
+    return vx * s, vy * s, vz * s
+
+
+@njit(cache=True)
+def _clip(p: FloatArray, lo: FloatArray, hi: FloatArray) -> FloatArray:  # pragma: no cover - compiled
+    out = np.empty(3)
+    for j in range(3):
+        out[j] = min(max(p[j], lo[j]), hi[j])
+    return out
+
+
+@njit(cache=True)
+def _leg_hits(a: FloatArray, b: FloatArray, cx: FloatArray, cy: FloatArray, r: FloatArray,
+              h: FloatArray) -> bool:  # pragma: no cover - compiled
+    """``_field.segments_hit_cylinders`` of one leg a -> b against cylinders (k,): exact."""
+    dz = b[2] - a[2]
+    flat = abs(dz) < 1e-12
+    safe = 1.0 if flat else dz
+    d2x, d2y = b[0] - a[0], b[1] - a[1]
+    dd = d2x * d2x + d2y * d2y
+    den = dd if dd > 1e-18 else 1.0
+    for k in range(r.size):
+        if flat:
+            inside = a[2] >= 0.0 and a[2] <= h[k]
+            lo, hi = (0.0, 1.0) if inside else (1.0, 0.0)
+        else:
+            ua, ub = (0.0 - a[2]) / safe, (h[k] - a[2]) / safe
+            lo, hi = max(min(ua, ub), 0.0), min(max(ua, ub), 1.0)
+        u = ((cx[k] - a[0]) * d2x + (cy[k] - a[1]) * d2y) / den
+        u = min(max(u, lo), max(lo, hi))
+        px, py = a[0] + u * d2x - cx[k], a[1] + u * d2y - cy[k]
+        if px * px + py * py <= r[k] * r[k] and lo <= hi:
+            return True
+    return False
+
+
+@njit(cache=True)
+def fast_step(q: FloatArray, goal: FloatArray, lo: FloatArray, hi: FloatArray, prm: FloatArray,
+              closed_form: bool, start: NDArray[np.intp], items: NDArray[np.intp], grid: FloatArray,
+              table: FloatArray, tabu: FloatArray, tabu_r: FloatArray, normals: FloatArray,
+              r12: FloatArray) -> tuple[int, FloatArray, int, int]:  # pragma: no cover - compiled
+    """``fpapf._Stepper.fast_step`` in one call: the near set (:func:`near_set`), the
+    repulsion, q_apf, the swarm's known optimum (or the swarm, :func:`swarm`, on the
+    random numbers ``normals``, ``r12``), the fusion and the guard.
+
+    Returns ``(code, q_next, guarded, nfev)``: code 0, q_next is the step; 1, the swarm
+    is needed and no random numbers were given (``normals.shape[0] == 0``): call again
+    with them, drawn as the numpy path draws them; 2, a free step (nothing in range):
+    the caller takes it (``_Stepper.free_step``)."""
+    idx = near_set(start, items, grid, table, q[0], q[1], prm[NEAR_R])
+    k = idx.size
+    t = tabu_r.size
+    if closed_form and k == 0:
+        free = True
+        for i in range(t):
+            dx, dy = tabu[i, 0] - q[0], tabu[i, 1] - q[1]
+            if math.sqrt(dx * dx + dy * dy) < prm[REACH] + tabu_r[i]:
+                free = False
+        if free:
+            return 2, q.copy(), 0, 0
+    cx, cy, r, h = np.empty(k), np.empty(k), np.empty(k), np.empty(k)
+    for i in range(k):
+        cx[i], cy[i], r[i], h[i] = table[idx[i], 0], table[idx[i], 1], table[idx[i], 2], table[idx[i], 3]
+    # the paper's attraction and Gaussian repulsion (``NearCylinders.repulsion``)
+    fx, fy, fz = prm[K_ATT] * (goal[0] - q[0]), prm[K_ATT] * (goal[1] - q[1]), prm[K_ATT] * (goal[2] - q[2])
+    zeta, sigma = prm[ZETA], prm[SIGMA]
+    rx = ry = 0.0
+    for i in range(k):
+        dx, dy = q[0] - cx[i], q[1] - cy[i]
+        r_h = math.sqrt(dx * dx + dy * dy)
+        rho = r_h - r[i]
+        if q[2] <= h[i] and rho <= zeta:
+            rc = max(rho, 1e-3)
+            mag = (prm[K_REP] * math.exp(-((rc - zeta) ** 2) / (2.0 * sigma**2))
+                   * (1.0 / rc - 1.0 / zeta) / rc**2) / max(r_h, 1e-9)
+            rx += mag * dx
+            ry += mag * dy
+    if k:
+        fx, fy = fx + rx, fy + ry
+    sx, sy, sz = _scale(fx, fy, fz, prm[MAX_STEP])
+    q_apf = _clip(np.array([q[0] + sx, q[1] + sy, q[2] + sz]), lo, hi)
+    nfev = 0
+    g_best = np.empty(3)
+    known = False
+    margin, per_m = prm[MARGIN], prm[PER_M]
+    inside = per_m * margin + prm[COLLISION]
+    if closed_form:
+        sx, sy, sz = _scale(goal[0] - q[0], goal[1] - q[1], goal[2] - q[2], prm[REACH])
+        x = np.array([q[0] + sx, q[1] + sy, q[2] + sz])
+        if (_clip(x, lo, hi) == x).all():  # else the bounds cut the ball
+            nfev += 1
+            mx, my, mz = 0.5 * (x[0] + q[0]), 0.5 * (x[1] + q[1]), 0.5 * (x[2] + q[2])
+            wall = math.inf
+            for i in range(k):
+                wall = min(wall, math.sqrt((x[0] - cx[i]) ** 2 + (x[1] - cy[i]) ** 2) - r[i],
+                           math.sqrt((mx - cx[i]) ** 2 + (my - cy[i]) ** 2) - r[i])
+            if t == 0 and wall >= margin:
+                known = True
+            else:  # the penalty at x and its leg's middle (``NearCylinders.penalty``)
+                pen = (_penalty(x[0], x[1], x[2], cx, cy, r, h, 0.0, margin, per_m, inside)
+                       + _penalty(mx, my, mz, cx, cy, r, h, 0.0, margin, per_m, inside))
+                for i in range(t):
+                    pen += per_m * (max(tabu_r[i] - math.hypot(x[0] - tabu[i, 0], x[1] - tabu[i, 1]), 0.0)
+                                    + max(tabu_r[i] - math.hypot(mx - tabu[i, 0], my - tabu[i, 1]), 0.0))
+                known = pen == 0.0
+            if known:
+                g_best[:] = x
+    if not known:
+        if normals.shape[0] == 0:
+            return 1, q.copy(), 0, 0
+        tzr, tzi = np.empty(t), np.empty(t)
+        for i in range(t):
+            tzr[i], tzi[i] = tabu[i, 0] - q[0], tabu[i, 1] - q[1]
+        y = swarm(q_apf - q, normals, r12, lo - q, hi - q, goal - q, cx - q[0], cy - q[1], r, h - q[2], q[2],
+                  tzr, tzi, tabu_r, margin, per_m, inside, sigma, prm[REACH], prm[W], prm[C1], prm[C2])
+        g_best[:] = q + y
+        nfev += normals.shape[0] * (r12.shape[0] + 1)
+    a = prm[ALPHA]
+    q_next = a * q_apf + (1.0 - a) * g_best
+    d = q_next - q
+    if k == 0:
+        return 0, q_next, 0, nfev
+    mx, my = q[0] + 0.5 * d[0], q[1] + 0.5 * d[1]
+    wall = math.inf
+    for i in range(k):
+        wall = min(wall, math.sqrt((mx - cx[i]) ** 2 + (my - cy[i]) ** 2) - r[i])
+    if wall > 0.5 * math.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]):
+        return 0, q_next, 0, nfev
+    # the guard: the fused leg, g_best, then shorter steps towards it (``first_clear``)
+    cands = np.empty((4, 3))
+    cands[0], cands[1] = q_next, g_best
+    cands[2], cands[3] = q + 0.5 * (g_best - q), q + 0.25 * (g_best - q)
+    for i in range(4):
+        if not _leg_hits(q, cands[i], cx, cy, r, h):
+            return 0, cands[i].copy(), int(i != 0), nfev
+    return 0, q.copy(), 1, nfev
+
+
+def cylinder_grid(table: FloatArray, cell_m: float) -> tuple[NDArray[np.intp], NDArray[np.intp], FloatArray]:
+    """A uniform grid over the cylinders' centres (``table`` (n, 4): x, y, radius, height)
+    for :func:`near_set` and :func:`free_run`: ``(start, items, grid)``, the cylinders of
+    cell ``(i, j)`` being ``items[start[i * ny + j]:start[i * ny + j + 1]]`` and ``grid``
+    ``(x0, y0, cell, nx, ny, r_max)``. With cells about a query's radius each query reads
+    nine cells, a few cylinders at the densities of issue 22 (the k-d tree of
+    ``planners.spatial`` answers the same sets, at a Python call per query)."""
+    x0, y0 = float(table[:, 0].min()), float(table[:, 1].min())
+    ix = np.floor((table[:, 0] - x0) / cell_m).astype(np.intp)
+    iy = np.floor((table[:, 1] - y0) / cell_m).astype(np.intp)
+    nx, ny = int(ix.max()) + 1, int(iy.max()) + 1
+    cid = ix * ny + iy
+    items = np.argsort(cid, kind="stable").astype(np.intp)
+    start = np.zeros(nx * ny + 1, np.intp)
+    np.cumsum(np.bincount(cid, minlength=nx * ny), out=start[1:])
+    grid = np.array([x0, y0, cell_m, nx, ny, float(table[:, 2].max())])
+    return start, items, grid
+
+
+__all__ = ["cylinder_grid", "fast_step", "free_run", "near_set", "swarm"]

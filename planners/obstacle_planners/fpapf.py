@@ -108,6 +108,7 @@ import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
+from types import ModuleType
 from typing import Any
 
 import numpy as np
@@ -274,20 +275,20 @@ def _bound_rows(v: FloatArray, limit: float) -> FloatArray:
     return v * (limit / np.maximum(n, limit))[:, None]
 
 
-_EMPTY = np.zeros(0)
+_EMPTY, _EMPTY3, _NO_R12 = np.zeros(0), np.zeros((0, 3)), np.zeros((0, 2, 0))
 
 
-def _compiled_swarm(compiled: bool | None) -> Callable[..., FloatArray] | None:
-    """The compiled swarm (``_kernel.swarm``) if asked and numba is importable."""
+def _compiled(compiled: bool | None) -> ModuleType | None:
+    """The compiled kernels (``planners.obstacle_planners._kernel``) if asked and numba imports."""
     if compiled is False:
         return None
     try:
-        from planners.obstacle_planners._kernel import swarm
+        from planners.obstacle_planners import _kernel
     except ImportError:
         if compiled:
             raise ValueError("FPAPFParams(compiled=True) needs numba (pip install numba)") from None
         return None
-    return swarm  # type: ignore[no-any-return]
+    return _kernel
 
 
 def _bound_norm(v: FloatArray, limit: float) -> FloatArray:
@@ -326,7 +327,12 @@ class _Stepper:
                      and prisms.prism_set(field_.scenario) is None)
         self.table = cylinder_table(field_.index) if self.fast and field_.index is not None else None
         self.centres = None if self.table is None else self.table[:, 0] + 1j * self.table[:, 1]
-        self.kernel = _compiled_swarm(p.compiled) if self.fast else None
+        self.kernel = _compiled(p.compiled) if self.fast else None
+        if self.kernel is not None and self.table is not None and field_.index is not None:
+            self.grid = self.kernel.cylinder_grid(self.table, self.near_radius + field_.index.r_max)
+            self.prm = np.array([p.k_att, p.k_rep, p.influence_m, p.sigma, p.max_step_m, p.reach_m,
+                                 p.safety_margin_m, p.penalty_per_m, p.collision_penalty, p.alpha, p.pso_w,
+                                 p.pso_c1, p.pso_c2, self.near_radius])
 
     def penalty(self, x: FloatArray, q: FloatArray, t: float, near: ObstacleField | None = None) -> FloatArray:
         """sum_k P_k at candidates x (m, 3) and at the middle of the legs q -> x."""
@@ -436,6 +442,8 @@ class _Stepper:
         penalty (the 3-D distance is at least the horizontal one), and a leg whose middle
         is more than half its length from every wall horizontally meets no cylinder."""
         p, f = self.p, self.f
+        if self.kernel is not None:
+            return self.compiled_step(q)
         assert f.index is not None and self.table is not None and self.centres is not None
         near = near_cylinders(f.index, self.table, self.centres, q, self.near_radius)
         if self.closed_form and not near.size and not self.tabu_near(q):
@@ -465,6 +473,25 @@ class _Stepper:
         self.guarded += i != 0
         return q if i < 0 else cands[i]
 
+    def compiled_step(self, q: FloatArray) -> FloatArray:
+        """``fast_step`` as one compiled call (``_kernel.fast_step``); called again with the
+        swarm's random numbers when it needs them, drawn as ``fast_pso`` draws them."""
+        p, f, kn = self.p, self.f, self.kernel
+        assert kn is not None
+        tabu = np.asarray(self.tabu) if self.tabu else _EMPTY3
+        tabu_r = np.asarray(self.tabu_r) if self.tabu else _EMPTY
+        args = (q, self.goal, f.lo, f.hi, self.prm, self.closed_form, *self.grid, self.table, tabu, tabu_r)
+        code, q_next, guarded, nfev = kn.fast_step(*args, _EMPTY3, _NO_R12)
+        if code == 1:
+            normals = self.rng.standard_normal((p.pop_size, 3))
+            r12 = self.rng.random((p.pso_iter, 2, p.pop_size))  # fast_pso's (iters, 2, pop, 1) stream
+            code, q_next, guarded, nfev = kn.fast_step(*args, normals, r12)
+        if code == 2:
+            return self.free_step(q)
+        self.nfev += nfev
+        self.guarded += guarded
+        return q_next  # type: ignore[no-any-return]
+
     def fast_penalty(self, x: FloatArray, q: FloatArray, near: NearCylinders) -> FloatArray:
         p = self.p
         tabu = np.asarray(self.tabu) if self.tabu else None
@@ -479,8 +506,6 @@ class _Stepper:
         p, rng, f = self.p, self.rng, self.f
         pop, reach = p.pop_size, p.reach_m
         lo, hi, g_rel = f.lo - q, f.hi - q, self.goal - q
-        if self.kernel is not None:
-            return self.kernel_pso(center, q, near)
         y = np.minimum(np.maximum(_bound_rows(center - q + p.sigma * rng.standard_normal((pop, 3)), reach),
                                   lo), hi)
         y[0] = center - q
@@ -509,28 +534,6 @@ class _Stepper:
             g = int(pbest_f.argmin())
         self.nfev += pop * (p.pso_iter + 1)
         return q + pbest[g]
-
-    def kernel_pso(self, center: FloatArray, q: FloatArray, near: NearCylinders) -> FloatArray:
-        """``fast_pso``'s swarm in the compiled kernel: the same draws from the same
-        generator, in the same order (the initial cloud, then every update's r1, r2)."""
-        p, rng, f = self.p, self.rng, self.f
-        assert self.kernel is not None
-        pop = p.pop_size
-        normals = rng.standard_normal((pop, 3))
-        r12 = rng.random((p.pso_iter, 2, pop))  # the numpy path's (iters, 2, pop, 1) stream
-        if self.tabu:
-            tabu = np.asarray(self.tabu)
-            tzr, tzi, tabu_r = tabu[:, 0] - q[0], tabu[:, 1] - q[1], np.asarray(self.tabu_r)
-        else:
-            tzr = tzi = tabu_r = _EMPTY
-        y = self.kernel(center - q, normals, r12, f.lo - q, f.hi - q, self.goal - q,
-                        near.cz.real - q[0], near.cz.imag - q[1], np.ascontiguousarray(near.r), near.h - q[2],
-                        float(q[2]),
-                        tzr, tzi, tabu_r, p.safety_margin_m, p.penalty_per_m,
-                        p.penalty_per_m * p.safety_margin_m + p.collision_penalty,
-                        p.sigma, p.reach_m, p.pso_w, p.pso_c1, p.pso_c2)
-        self.nfev += pop * (p.pso_iter + 1)
-        return q + y
 
     def known_optimum(self, q: FloatArray, t: float) -> FloatArray | None:
         """The swarm's optimum when it is known: the reach ball's point nearest the goal,
@@ -569,7 +572,11 @@ class _Stepper:
             tabu_d = np.linalg.norm(np.asarray(self.tabu)[:, :2] - q[:2], axis=-1) - np.asarray(self.tabu_r)
             far = min(far, float(tabu_d.min()) - p.reach_m)
         # the steps whose points have no wall within near_radius: one ray cast
-        extra = free_run_steps(index, q, step, self.near_radius, int(max(0.0, far) // s_len))
+        n_max = int(max(0.0, far) // s_len)
+        if self.kernel is not None:
+            extra = self.kernel.free_run(*self.grid, self.table, q, step, self.near_radius, n_max)
+        else:
+            extra = free_run_steps(index, q, step, self.near_radius, n_max)
         self.free_steps += 1 + extra
         return q + (1 + extra) * step
 
