@@ -77,7 +77,7 @@ def test_a_steep_leg_is_flown_along_the_line_within_the_climb_rate(map1):
     flying across at cruise speed and climbing at the climb rate (20 m below the leg)."""
     path = np.array([[10.0, 10.0, 10.0], [50.0, 10.0, 90.0], [90.0, 10.0, 90.0]])
     sc = replace(map1, terrain=None, kind="obstacles", obstacles=(), start=tuple(path[0]))
-    _, _, samples, reached = _fly(sc, path)
+    _, _, samples, reached = _fly(sc, path, until=lambda v: v.missions.current > 2)  # waypoint 1 reached
     t = np.array([s for s, _ in samples])
     pos = np.array([p for _, p in samples])
     on_leg = (t > 5.0) & (t < reached[2])  # the takeoff done, until waypoint 1 is reached
