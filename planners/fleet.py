@@ -44,8 +44,9 @@ margin_m
     3 m added when planning: the verification issue accepts up to 2 m tracking error
     (its ``max_error_m``), plus up to 1 m between time samples.
 timing_tolerance_s
-    2 s either way: a launch command through a lossy link and the difference between the
-    emulator's guidance and the reference's corner slow-downs.
+    2 s either way: a launch command through a lossy link and the difference between a
+    flight and the reference (the emulator's line following, started at the reference's
+    departure, passed map1 crossings' waypoints 0.4-1.6 s late: ``bench fleet``'s offset).
 layer_spacing_m
     10 m: above ``min_separation_m + margin_m`` (8 m) with 2 m to spare for climb overshoot.
 delay_step_s, max_delay_s
@@ -123,9 +124,10 @@ class FleetParams:
         only if its track keeps the planned separation from every committed track *at
         any time*, so the two are apart wherever they cross however early or late either
         runs; only when no layer is free that way are the same-time candidates (layers
-        and delays, within ``timing_tolerance_s``) tried. True by default: on terrain the
-        emulator flew crossing routes up to 55 s ahead of the reference after 150 s
-        (map1, ``bench fleet``), far beyond any fixed timing tolerance.
+        and delays, within ``timing_tolerance_s``) tried. True by default: a real
+        flight's timing drifts (gusts, a slow climb, a late start) by more than any fixed
+        tolerance; on terrain the emulator once flew crossing routes 55 s ahead of the
+        reference (map1, ``bench fleet``, before its guidance followed the legs).
     """
 
     min_separation_m: float = MIN_SEPARATION_M

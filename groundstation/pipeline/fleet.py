@@ -672,7 +672,7 @@ class FleetSession:
         lines = []
         for pv, chk in zip(self.fleet.doc.vehicles, fc.checks, strict=True):
             self._launches.append(asyncio.ensure_future(launch(pv, chk)))
-            lines.append(f"{pv.name} (sysid {pv.sysid}) starts at +{pv.launch_s:.1f} s")
+            lines.append(f"{pv.name} (sysid {pv.sysid}) starts at +{pv.launch_s + departure_s(pv):.1f} s")
         return lines
 
     async def command(self, sysid: int, what: str, seq: int | None = None) -> str:
