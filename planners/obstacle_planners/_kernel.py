@@ -85,10 +85,10 @@ def swarm(center: FloatArray, normals: FloatArray, r12: FloatArray, lo: FloatArr
           g_rel: FloatArray, czr: FloatArray, czi: FloatArray, r: FloatArray, h_rel: FloatArray,
           qz: float, tzr: FloatArray, tzi: FloatArray, tabu_r: FloatArray,
           margin: float, per_m: float, inside: float, sigma: float, reach: float, w: float,
-          c1: float, c2: float) -> FloatArray:  # pragma: no cover - compiled
+          c1: float, c2: float, out: FloatArray) -> None:  # pragma: no cover - compiled
     """``FPAPF._Stepper.fast_pso`` relative to q_t: the swarm from ``N(center, sigma^2 I)``
     (``normals`` (pop, 3), ``center`` itself first), kept in the reach ball and the
-    bounds ``lo``, ``hi``, ``r12`` (iters, 2, pop) the updates' r1, r2; returns g_best - q_t.
+    bounds ``lo``, ``hi``, ``r12`` (iters, 2, pop) the updates' r1, r2; g_best - q_t into ``out``.
 
     Cylinders near q_t relative to it: centres ``czr + i czi``, radii ``r``, tops ``h_rel``
     (``qz``: q_t's altitude, so the ground is at ``-qz``); tabu columns
@@ -103,10 +103,13 @@ def swarm(center: FloatArray, normals: FloatArray, r12: FloatArray, lo: FloatArr
             y[i, j] = min(max(y[i, j], lo[j]), hi[j])
     for j in range(3):
         y[0, j] = center[j]
-    pbest = y.copy()
+    pbest = np.empty((pop, 3))
+    for i in range(pop):
+        for j in range(3):
+            pbest[i, j] = y[i, j]
     pbest_f = np.empty(pop)
     _fitness(y, pbest_f, g_rel, czr, czi, r, h_rel, qz, tzr, tzi, tabu_r, margin, per_m, inside)
-    g = int(np.argmin(pbest_f))
+    g = _argmin(pbest_f)
     v = np.zeros((pop, 3))
     fy = np.empty(pop)
     gb = np.empty(3)
@@ -130,8 +133,9 @@ def swarm(center: FloatArray, normals: FloatArray, r12: FloatArray, lo: FloatArr
                 pbest_f[i] = fy[i]
                 for j in range(3):
                     pbest[i, j] = y[i, j]
-        g = int(np.argmin(pbest_f))
-    return pbest[g].copy()
+        g = _argmin(pbest_f)
+    for j in range(3):
+        out[j] = pbest[g, j]
 
 
 # -- the whole large-field step, given the field's grid ---------------------------------------
@@ -254,21 +258,31 @@ def _leg_hits(a: FloatArray, b: FloatArray, cx: FloatArray, cy: FloatArray, r: F
 
 
 @njit(cache=True)
+def _argmin(a: FloatArray) -> int:  # pragma: no cover - compiled
+    """``np.argmin``: the first smallest (no NaN here)."""
+    g = 0
+    for i in range(1, a.size):
+        if a[i] < a[g]:
+            g = i
+    return g
+
+
+@njit(cache=True)
 def fast_step(q: FloatArray, goal: FloatArray, lo: FloatArray, hi: FloatArray, prm: FloatArray,
               closed_form: bool, start: NDArray[np.intp], items: NDArray[np.intp], grid: FloatArray,
               table: FloatArray, tabu: FloatArray, tabu_r: FloatArray, normals: FloatArray,
-              r12: FloatArray) -> tuple[int, FloatArray, int, int]:  # pragma: no cover - compiled
+              r12: FloatArray, out: FloatArray, counts: NDArray[np.int64]) -> int:  # pragma: no cover
     """``fpapf._Stepper.fast_step`` in one call: the near set (:func:`near_set`), the
     repulsion, q_apf, the swarm's known optimum (or the swarm, :func:`swarm`, on the
     random numbers ``normals``, ``r12``), the fusion and the guard.
 
-    Returns ``(code, q_next, guarded, nfev)``: code 0, q_next is the step; 1, the swarm
-    is needed and no random numbers were given (``normals.shape[0] == 0``): call again
-    with them, drawn as the numpy path draws them; 2, a free step (nothing in range):
-    the caller takes it (``_Stepper.free_step``)."""
+    Returns a code: 0, ``out`` (3,) is the step and ``counts`` (2,) the guarded steps and
+    evaluations it added; 1, the swarm is needed and no random numbers were given
+    (``normals.shape[0] == 0``): call again with them, drawn as the numpy path draws them;
+    2, a free step (nothing in range): the caller takes it (``_Stepper.free_step``)."""
     idx = near_set(start, items, grid, table, q[0], q[1], prm[NEAR_R])
-    k = idx.size
-    t = tabu_r.size
+    k, t = idx.size, tabu_r.size
+    counts[0] = counts[1] = 0
     if closed_form and k == 0:
         free = True
         for i in range(t):
@@ -276,7 +290,7 @@ def fast_step(q: FloatArray, goal: FloatArray, lo: FloatArray, hi: FloatArray, p
             if math.sqrt(dx * dx + dy * dy) < prm[REACH] + tabu_r[i]:
                 free = False
         if free:
-            return 2, q.copy(), 0, 0
+            return 2
     cx, cy, r, h = np.empty(k), np.empty(k), np.empty(k), np.empty(k)
     for i in range(k):
         cx[i], cy[i], r[i], h[i] = table[idx[i], 0], table[idx[i], 1], table[idx[i], 2], table[idx[i], 3]
@@ -290,69 +304,85 @@ def fast_step(q: FloatArray, goal: FloatArray, lo: FloatArray, hi: FloatArray, p
         rho = r_h - r[i]
         if q[2] <= h[i] and rho <= zeta:
             rc = max(rho, 1e-3)
-            mag = (prm[K_REP] * math.exp(-((rc - zeta) ** 2) / (2.0 * sigma**2))
-                   * (1.0 / rc - 1.0 / zeta) / rc**2) / max(r_h, 1e-9)
+            mag = (prm[K_REP] * math.exp(-((rc - zeta) * (rc - zeta)) / (2.0 * (sigma * sigma)))
+                   * (1.0 / rc - 1.0 / zeta) / (rc * rc)) / max(r_h, 1e-9)
             rx += mag * dx
             ry += mag * dy
     if k:
         fx, fy = fx + rx, fy + ry
     sx, sy, sz = _scale(fx, fy, fz, prm[MAX_STEP])
-    q_apf = _clip(np.array([q[0] + sx, q[1] + sy, q[2] + sz]), lo, hi)
-    nfev = 0
-    g_best = np.empty(3)
-    known = False
+    apf = np.empty(3)  # q_apf - q (after the bounds)
+    gb = np.empty(3)  # g_best - q
+    apf[0], apf[1], apf[2] = q[0] + sx, q[1] + sy, q[2] + sz
+    for j in range(3):
+        apf[j] = min(max(apf[j], lo[j]), hi[j]) - q[j]
     margin, per_m = prm[MARGIN], prm[PER_M]
     inside = per_m * margin + prm[COLLISION]
+    known = False
     if closed_form:
         sx, sy, sz = _scale(goal[0] - q[0], goal[1] - q[1], goal[2] - q[2], prm[REACH])
-        x = np.array([q[0] + sx, q[1] + sy, q[2] + sz])
-        if (_clip(x, lo, hi) == x).all():  # else the bounds cut the ball
-            nfev += 1
-            mx, my, mz = 0.5 * (x[0] + q[0]), 0.5 * (x[1] + q[1]), 0.5 * (x[2] + q[2])
+        x0, x1, x2 = q[0] + sx, q[1] + sy, q[2] + sz
+        if lo[0] <= x0 <= hi[0] and lo[1] <= x1 <= hi[1] and lo[2] <= x2 <= hi[2]:  # else the bounds cut the ball
+            counts[1] += 1
+            mx, my, mz = 0.5 * (x0 + q[0]), 0.5 * (x1 + q[1]), 0.5 * (x2 + q[2])
             wall = math.inf
             for i in range(k):
-                wall = min(wall, math.sqrt((x[0] - cx[i]) ** 2 + (x[1] - cy[i]) ** 2) - r[i],
+                wall = min(wall, math.sqrt((x0 - cx[i]) ** 2 + (x1 - cy[i]) ** 2) - r[i],
                            math.sqrt((mx - cx[i]) ** 2 + (my - cy[i]) ** 2) - r[i])
             if t == 0 and wall >= margin:
                 known = True
             else:  # the penalty at x and its leg's middle (``NearCylinders.penalty``)
-                pen = (_penalty(x[0], x[1], x[2], cx, cy, r, h, 0.0, margin, per_m, inside)
+                pen = (_penalty(x0, x1, x2, cx, cy, r, h, 0.0, margin, per_m, inside)
                        + _penalty(mx, my, mz, cx, cy, r, h, 0.0, margin, per_m, inside))
                 for i in range(t):
-                    pen += per_m * (max(tabu_r[i] - math.hypot(x[0] - tabu[i, 0], x[1] - tabu[i, 1]), 0.0)
+                    pen += per_m * (max(tabu_r[i] - math.hypot(x0 - tabu[i, 0], x1 - tabu[i, 1]), 0.0)
                                     + max(tabu_r[i] - math.hypot(mx - tabu[i, 0], my - tabu[i, 1]), 0.0))
                 known = pen == 0.0
             if known:
-                g_best[:] = x
+                gb[0], gb[1], gb[2] = x0 - q[0], x1 - q[1], x2 - q[2]
     if not known:
         if normals.shape[0] == 0:
-            return 1, q.copy(), 0, 0
+            return 1
+        # the swarm relative to q_t: bounds, goal, cylinders (x, y, top), tabu columns (x, y)
+        lo_r, hi_r, g_r = np.empty(3), np.empty(3), np.empty(3)
+        for j in range(3):
+            lo_r[j], hi_r[j], g_r[j] = lo[j] - q[j], hi[j] - q[j], goal[j] - q[j]
+        czr, czi, h_r = np.empty(k), np.empty(k), np.empty(k)
+        for i in range(k):
+            czr[i], czi[i], h_r[i] = cx[i] - q[0], cy[i] - q[1], h[i] - q[2]
         tzr, tzi = np.empty(t), np.empty(t)
         for i in range(t):
             tzr[i], tzi[i] = tabu[i, 0] - q[0], tabu[i, 1] - q[1]
-        y = swarm(q_apf - q, normals, r12, lo - q, hi - q, goal - q, cx - q[0], cy - q[1], r, h - q[2], q[2],
-                  tzr, tzi, tabu_r, margin, per_m, inside, sigma, prm[REACH], prm[W], prm[C1], prm[C2])
-        g_best[:] = q + y
-        nfev += normals.shape[0] * (r12.shape[0] + 1)
+        swarm(apf, normals, r12, lo_r, hi_r, g_r, czr, czi, r, h_r, q[2], tzr, tzi, tabu_r, margin, per_m,
+              inside, sigma, prm[REACH], prm[W], prm[C1], prm[C2], gb)
+        counts[1] += normals.shape[0] * (r12.shape[0] + 1)
     a = prm[ALPHA]
-    q_next = a * q_apf + (1.0 - a) * g_best
-    d = q_next - q
+    for j in range(3):  # q_next = alpha q_apf + (1 - alpha) g_best
+        out[j] = a * (q[j] + apf[j]) + (1.0 - a) * (q[j] + gb[j])
     if k == 0:
-        return 0, q_next, 0, nfev
-    mx, my = q[0] + 0.5 * d[0], q[1] + 0.5 * d[1]
+        return 0
+    d0, d1, d2 = out[0] - q[0], out[1] - q[1], out[2] - q[2]
+    mx, my = q[0] + 0.5 * d0, q[1] + 0.5 * d1
     wall = math.inf
     for i in range(k):
         wall = min(wall, math.sqrt((mx - cx[i]) ** 2 + (my - cy[i]) ** 2) - r[i])
-    if wall > 0.5 * math.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]):
-        return 0, q_next, 0, nfev
+    if wall > 0.5 * math.sqrt(d0 * d0 + d1 * d1 + d2 * d2):
+        return 0
     # the guard: the fused leg, g_best, then shorter steps towards it (``first_clear``)
-    cands = np.empty((4, 3))
-    cands[0], cands[1] = q_next, g_best
-    cands[2], cands[3] = q + 0.5 * (g_best - q), q + 0.25 * (g_best - q)
-    for i in range(4):
-        if not _leg_hits(q, cands[i], cx, cy, r, h):
-            return 0, cands[i].copy(), int(i != 0), nfev
-    return 0, q.copy(), 1, nfev
+    cand = np.empty(3)
+    for c in range(4):
+        for j in range(3):
+            g = q[j] + gb[j]
+            cand[j] = out[j] if c == 0 else (g if c == 1 else q[j] + (0.5 if c == 2 else 0.25) * (g - q[j]))
+        if not _leg_hits(q, cand, cx, cy, r, h):
+            for j in range(3):
+                out[j] = cand[j]
+            counts[0] = int(c != 0)
+            return 0
+    for j in range(3):
+        out[j] = q[j]
+    counts[0] = 1
+    return 0
 
 
 def cylinder_grid(table: FloatArray, cell_m: float) -> tuple[NDArray[np.intp], NDArray[np.intp], FloatArray]:
