@@ -194,6 +194,7 @@ class ScaleReport:
     runs: dict[int, dict[str, list[dict[str, Any]]]]
     wall_s: float
     terrain: dict[str, Any] | None = None  # {"dem": {...}, "table": {planner: cell}, "runs": {planner: [...]}}
+    warm_up_s: float = 0.0  # the untimed warm-up plans (imports, FPAPF's compiled kernel: numba's JIT)
 
     def terrain_targets(self) -> list[str]:
         """The issue's terrain target per terrain planner, with its verdict."""
@@ -244,7 +245,8 @@ class ScaleReport:
         s = self.settings
         head = (f"bench scale: sizes {','.join(map(str, s.sizes)) or 'none'} x {s.seeds} seeds x "
                 f"{','.join(s.planners)}, seed {s.seed}, BIT* budget {s.bitstar_factor:g} x FPAPF's time, "
-                f"{self.wall_s:.0f} s wall (serial)")
+                f"{self.wall_s:.0f} s wall (serial)"
+                + (f", untimed warm-up {self.warm_up_s:.1f} s (imports, FPAPF's JIT compile)" if self.warm_up_s else ""))
         cols = (f"  {'n':>6} {'planner':<12} {'success':>8} {'length m':>9} {'vs BIT*':>8} {'time s':>8} "
                 f"{'plan s':>7} {'ms/m':>7} {'BIT* 1st s':>10} {'peak MB':>8}")
         lines = [head, cols] if self.table else [head]
@@ -274,7 +276,7 @@ class ScaleReport:
         return lines
 
     def to_dict(self) -> dict[str, Any]:
-        d = {"settings": self.settings.to_dict(), "wall_s": self.wall_s,
+        d = {"settings": self.settings.to_dict(), "wall_s": self.wall_s, "warm_up_s": self.warm_up_s,
              "table": {str(n): c for n, c in self.table.items()},
              "runs": {str(n): r for n, r in self.runs.items()}, "targets": self.targets()}
         if self.terrain:
@@ -302,8 +304,10 @@ def run_scale(settings: ScaleSettings, *, progress: Any = None) -> ScaleReport:
             raise ExperimentInputError(f"--terrain-planners: unknown terrain planner {p!r} "
                                        f"(known: {', '.join(known_t)})")
     order = sorted(s.planners, key=lambda p: p != "fpapf")  # FPAPF first: BIT*'s budget is its time
+    t_warm = time.perf_counter()
     if s.sizes:
         _warm_up(order)
+    warm_up_s = time.perf_counter() - t_warm
     t0 = time.perf_counter()
     n_terrain = len(_terrain_variants(s)) * len(s.terrain_planner_names) * s.seeds if s.terrain_cells else 0
     if progress is not None:
@@ -330,7 +334,7 @@ def run_scale(settings: ScaleSettings, *, progress: Any = None) -> ScaleReport:
     terrain = _run_terrain(s, progress) if s.terrain_cells else None
     if progress is not None:
         progress.close()
-    return ScaleReport(s, table, all_runs, time.perf_counter() - t0, terrain)
+    return ScaleReport(s, table, all_runs, time.perf_counter() - t0, terrain, warm_up_s)
 
 
 def terrain_route_m(s: ScaleSettings) -> float:
@@ -411,7 +415,8 @@ def _warm_up_terrain(planners: tuple[str, ...]) -> None:
 
 def _warm_up(planners: list[str]) -> None:
     """Plan once on a small field, untimed: the first run would otherwise pay the imports
-    (OMPL, scipy.spatial: seconds on a loaded machine) as planning time."""
+    (OMPL, scipy.spatial: seconds on a loaded machine) and FPAPF's kernel compile (numba:
+    seconds without its cache, ``planners.obstacle_planners._kernel``) as planning time."""
     from missions.random_field import random_field
     from planners.spatial import INDEX_MIN_CYLINDERS
 
