@@ -15,8 +15,11 @@ planner plans on it. Reported per size and planner:
   upper bound on the planning alone). BIT*'s first-solution time is taken before its
   verification, so the issue's time target is given both ways;
 * BIT* first solution: the time BIT* took to its first exact solution (from its
-  termination checks); a run that found none within its budget counts as its budget
-  (a lower bound, marked ``>``);
+  termination checks). A run that found none within its budget (twice FPAPF's time,
+  tens of milliseconds once FPAPF's step was compiled) runs again on the same field
+  with ``FIRST_SOLUTION_BUDGET_S`` (OMPL's default 1 s; its generator continued) for
+  that time only (its length and success stay the short run's); one that finds none
+  even then counts as that budget (a lower bound, marked ``>``);
 * peak memory: the process's peak resident set (``ru_maxrss``) after the size's runs;
   sizes run smallest first, so it is the peak up to and including that size.
 
@@ -48,7 +51,7 @@ import math
 import resource
 import sys
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -58,6 +61,9 @@ from groundstation.experiments.errors import ExperimentInputError
 DEFAULT_SIZES = (100, 1000, 10000)
 DEFAULT_PLANNERS = ("fpapf", "bitstar")
 OMPL = ("rrt", "rrtstar", "informed-rrtstar", "bitstar")
+#: An OMPL run that found no solution within its budget (twice FPAPF's time) runs again
+#: with OMPL's default budget, for its time to a first solution only.
+FIRST_SOLUTION_BUDGET_S = 1.0
 #: The synthetic DEM's cell size (the bundled Christmas Island DEM's) and side limits:
 #: 400 cells (2 km: a 0.8 km route) to 10,000 (100 million cells, a 400 MB file).
 TERRAIN_CELL_M = 5.0
@@ -137,6 +143,12 @@ def _run(sc: Any, planner: str, rng: np.random.Generator, budget_s: float | None
     if params is not None:
         out["budget_s"] = params.time_limit_s
         first = r.extra.get("first_solution_s")
+        if first is None and params.time_limit_s < FIRST_SOLUTION_BUDGET_S:
+            # none within twice FPAPF's time: the time to a first solution again, with OMPL's
+            # default budget (else the time target would compare against a mere lower bound)
+            again = plan(sc, planner, params=replace(params, time_limit_s=FIRST_SOLUTION_BUDGET_S), rng=rng)
+            first = again.extra.get("first_solution_s")
+            out["first_solution_budget_s"] = FIRST_SOLUTION_BUDGET_S
         out["first_solution_s"] = None if first is None else float(first)
     if "escapes" in r.extra:
         out["escapes"] = int(r.extra["escapes"])
@@ -179,7 +191,8 @@ def aggregate(runs: dict[str, list[dict[str, Any]]], peak_mb: float) -> dict[str
             "peak_rss_mb": peak_mb,
         }
         if any("budget_s" in r for r in rs):
-            firsts = [r["first_solution_s"] if r["first_solution_s"] is not None else r["budget_s"] for r in rs]
+            firsts = [r["first_solution_s"] if r["first_solution_s"] is not None
+                      else r.get("first_solution_budget_s", r["budget_s"]) for r in rs]
             cell["first_solution_s"] = _mean(firsts)
             cell["first_solution_censored"] = sum(r["first_solution_s"] is None for r in rs)
             cell["budget_s"] = _mean([r["budget_s"] for r in rs])
