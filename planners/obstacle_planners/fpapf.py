@@ -95,11 +95,22 @@ inside the margins. What we changed, and why:
   from every wall meets none); the swarm in coordinates relative to q_t, its
   penalty's constants once per step. Same evaluations (``nfev``) and the same paths to
   rounding (tested against the reference step); on ``bench scale`` (10 seeds) FPAPF's
-  time went from 3.3-7.8x BIT*'s first solution to 1.5-3.3x. What is left is the swarm
-  itself (about half the plan): ~80 swarm steps per 1,000-cylinder route, each 9
-  rounds of ~35 array operations on 80 points, which no batching across steps can
-  remove (each step starts where the last one ended, each round where the last one
-  left the swarm).
+  time went from 3.3-7.8x BIT*'s first solution to 1.5-3.3x.
+* The step compiled (``FPAPFParams.compiled``, default when numba imports): after the
+  above, half of a 1,000-cylinder plan was still numpy's per-call overhead: ~80 swarm
+  steps per route, each 9 rounds of ~35 array operations on 40-80 elements (1-2.5 us a
+  call for a few hundred flops), and 25-90 us of other calls per step. No batching
+  removes it (each step starts where the last one ended, each round where the last one
+  left the swarm), so the whole step given the field is one hand-written loop compiled
+  by numba (``planners.obstacle_planners._kernel.fast_step``): the near set from a
+  uniform grid (the k-d tree's set, in its order), the repulsion, the known optimum, the
+  swarm, the fusion and the exact guard; free runs by the same ray cast on the grid.
+  The swarm's random numbers are drawn outside, from the plan's Generator in the numpy
+  path's order, so a seed gives the same steps, evaluations and path either way
+  (tested). The numpy step stays the reference, and runs small fields, prisms and
+  moving obstacles. What numba costs: a compile on the first large-field plan of a
+  process (~3-6 s on two busy cores), kept by ``cache=True`` in ``__pycache__`` for later
+  processes (~0.5 s to load), and the numba dependency.
 """
 
 from __future__ import annotations
