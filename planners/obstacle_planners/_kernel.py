@@ -385,6 +385,48 @@ def fast_step(q: FloatArray, goal: FloatArray, lo: FloatArray, hi: FloatArray, p
     return 0
 
 
+@njit(cache=True)
+def legs_clear(start: NDArray[np.intp], items: NDArray[np.intp], grid: FloatArray, table: FloatArray,
+               a: FloatArray, b: FloatArray, floor: float, out: NDArray[np.bool_]) -> None:  # pragma: no cover
+    """``ObstacleField.legs_clear(a, b, floor_m=floor)`` of legs a -> b (m, 3) in a static
+    cylinder field, into ``out`` (m,): the exact test against the cylinders grown by
+    ``floor`` (``segments_hit_cylinders``'s arithmetic), on the grid cells along each leg
+    (chunks of about a cell, each grown by the largest radius and the floor)."""
+    x0, y0, cell, nx, ny, r_max = grid[0], grid[1], grid[2], int(grid[3]), int(grid[4]), grid[5]
+    grow = r_max + floor + 1e-6
+    seg_a, seg_b = np.empty(3), np.empty(3)
+    cx, cy, r, h = np.empty(1), np.empty(1), np.empty(1), np.empty(1)
+    for m in range(a.shape[0]):
+        for j in range(3):
+            seg_a[j], seg_b[j] = a[m, j], b[m, j]
+        dx, dy = seg_b[0] - seg_a[0], seg_b[1] - seg_a[1]
+        n = max(1, int(math.ceil(math.sqrt(dx * dx + dy * dy) / cell)))
+        clear = True
+        for c in range(n):
+            u0, u1 = c / n, (c + 1) / n
+            px, py, qx, qy = seg_a[0] + u0 * dx, seg_a[1] + u0 * dy, seg_a[0] + u1 * dx, seg_a[1] + u1 * dy
+            i0 = max(int(math.floor((min(px, qx) - grow - x0) / cell)), 0)
+            i1 = min(int(math.floor((max(px, qx) + grow - x0) / cell)), nx - 1)
+            j0 = max(int(math.floor((min(py, qy) - grow - y0) / cell)), 0)
+            j1 = min(int(math.floor((max(py, qy) + grow - y0) / cell)), ny - 1)
+            for i in range(i0, i1 + 1):
+                for j in range(j0, j1 + 1):
+                    for s in range(start[i * ny + j], start[i * ny + j + 1]):
+                        k = items[s]
+                        cx[0], cy[0] = table[k, 0], table[k, 1]
+                        r[0], h[0] = table[k, 2] + floor, table[k, 3] + floor
+                        if _leg_hits(seg_a, seg_b, cx, cy, r, h):
+                            clear = False
+                            break
+                    if not clear:
+                        break
+                if not clear:
+                    break
+            if not clear:
+                break
+        out[m] = clear
+
+
 def cylinder_grid(table: FloatArray, cell_m: float) -> tuple[NDArray[np.intp], NDArray[np.intp], FloatArray]:
     """A uniform grid over the cylinders' centres (``table`` (n, 4): x, y, radius, height)
     for :func:`near_set` and :func:`free_run`: ``(start, items, grid)``, the cylinders of
@@ -404,4 +446,4 @@ def cylinder_grid(table: FloatArray, cell_m: float) -> tuple[NDArray[np.intp], N
     return start, items, grid
 
 
-__all__ = ["cylinder_grid", "fast_step", "free_run", "near_set", "swarm"]
+__all__ = ["cylinder_grid", "fast_step", "free_run", "legs_clear", "near_set", "swarm"]

@@ -11,6 +11,7 @@ keeps the floor too.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 import numpy as np
 from numpy.typing import NDArray
@@ -28,15 +29,20 @@ FloatArray = NDArray[np.float64]
 FAN_MAX_PAIRS = 1_000_000
 
 
+#: ``fan(a, b, floor_m)``: whether the legs a (3,) -> b (m, 3) keep ``floor_m`` (static fields).
+FanTest = Callable[[FloatArray, FloatArray, float], NDArray[np.bool_]]
+
+
 def shortcut(field: ObstacleField, path: FloatArray, floor_m: float,
-             spacing: float = 0.5, horizon_m: float = math.inf) -> FloatArray:
+             spacing: float = 0.5, horizon_m: float = math.inf, fan_test: FanTest | None = None) -> FloatArray:
     """Shortcut ``path`` (n, 3); legs of the result keep clearance >= ``floor_m``.
 
     Candidates are the later waypoints within ``horizon_m`` of arc length (the next one
     always): without a horizon, a path of n waypoints costs n^2 leg tests.
     Static obstacles: all candidate legs from one waypoint are tested in one batch.
     Moving obstacles: candidates are tried from the farthest down, each with the
-    re-timed remainder of the path.
+    re-timed remainder of the path. ``fan_test``: the static fan test to use instead
+    (FPAPF's compiled one, the same answers).
     """
     path = np.asarray(path, dtype=float)
     n = len(path)
@@ -50,8 +56,11 @@ def shortcut(field: ObstacleField, path: FloatArray, floor_m: float,
         while i < n - 1:
             last = max(i + 1, int(np.searchsorted(arc, arc[i] + horizon_m, side="right")) - 1)
             later = np.arange(i + 1, last + 1)
-            ok = (_fan_clear(field, path[i], path[later], floor_m) if fan
-                  else field.legs_clear(path[i], path[later], floor_m=floor_m))
+            if fan_test is not None:
+                ok = fan_test(path[i], path[later], floor_m)
+            else:
+                ok = (_fan_clear(field, path[i], path[later], floor_m) if fan
+                      else field.legs_clear(path[i], path[later], floor_m=floor_m))
             # the next raw leg is always accepted, so the walk cannot get stuck
             j = int(later[np.nonzero(ok)[0][-1]]) if ok.any() else i + 1
             keep.append(j)

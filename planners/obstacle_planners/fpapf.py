@@ -504,6 +504,19 @@ class _Stepper:
         self.nfev += int(counts[1])
         return out
 
+    def fan_test(self) -> Callable[[FloatArray, FloatArray, float], NDArray[np.bool_]] | None:
+        """The shortcut's fan test on the grid (``_kernel.legs_clear``), with the kernel."""
+        kn = self.kernel
+        if kn is None:
+            return None
+
+        def fan(a: FloatArray, b: FloatArray, floor_m: float) -> NDArray[np.bool_]:
+            out = np.empty(len(b), dtype=bool)
+            kn.legs_clear(*self.grid, self.table, np.repeat(a[None], len(b), axis=0), b, floor_m, out)
+            return out
+
+        return fan
+
     def fast_penalty(self, x: FloatArray, q: FloatArray, near: NearCylinders) -> FloatArray:
         p = self.p
         tabu = np.asarray(self.tabu) if self.tabu else None
@@ -663,7 +676,7 @@ def plan_fpapf(scenario: Scenario, *, params: FPAPFParams | None = None,
             low = ~fld.legs_clear(raw[:-1], raw[1:], floor_m=floor)
             if low.any():
                 floor = min(floor, float(fld.leg_clearance(raw[:-1][low], raw[1:][low]).min()))
-        path = shortcut(fld, raw, floor, horizon_m=p.shortcut_horizon_m)
+        path = shortcut(fld, raw, floor, horizon_m=p.shortcut_horizon_m, fan_test=stepper.fan_test())
     raw_len = float(np.linalg.norm(np.diff(raw, axis=0), axis=1).sum())
     extra = {"raw_length": raw_len, "raw_waypoints": len(raw), "steps": run.steps,
              "guarded_steps": stepper.guarded, "escapes": stepper.escapes,

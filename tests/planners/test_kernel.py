@@ -96,3 +96,19 @@ def test_compiled_is_the_default_in_large_static_fields_only(field300, monkeypat
     assert _Stepper(field300, FPAPFParams(), np.random.default_rng(0)).kernel is None
     with pytest.raises(ValueError, match="needs numba"):
         _Stepper(field300, FPAPFParams(compiled=True), np.random.default_rng(0))
+
+
+def test_grid_legs_test_equals_the_fields(field300, grid300):
+    """The shortcut's fan test on the grid: short and long legs (up to 800 m, across many
+    cells), with and without the floor, against ``ObstacleField.legs_clear``."""
+    fld, (table, (start, items, grid)) = field300, grid300
+    rng = np.random.default_rng(4)
+    for floor in (0.0, 2.0):
+        for span in (20.0, 300.0):
+            a = np.array([*rng.uniform(0, fld.hi[0], 2), rng.uniform(0, 60)])
+            b = a + rng.uniform(-span, span, (60, 3)) * [1, 1, 0.1]
+            ref = fld.legs_clear(a, b, floor_m=floor)
+            out = np.empty(len(b), dtype=bool)
+            kernel.legs_clear(start, items, grid, table, np.repeat(a[None], len(b), axis=0), b, floor, out)
+            np.testing.assert_array_equal(out, ref)
+    assert 0 < ref.mean() < 1
