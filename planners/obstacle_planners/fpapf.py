@@ -504,18 +504,20 @@ class _Stepper:
         self.nfev += int(counts[1])
         return out
 
+    def legs_clear(self, a: FloatArray, b: FloatArray, floor_m: float) -> NDArray[np.bool_]:
+        """``ObstacleField.legs_clear(a, b, floor_m=floor_m)`` of static legs a -> b (m, 3),
+        on the grid (``_kernel.legs_clear``) with the kernel; a (3,) is a fan from one point."""
+        if self.kernel is None:
+            return self.f.legs_clear(a, b, floor_m=floor_m)
+        b = np.ascontiguousarray(b, dtype=float)
+        a = np.repeat(a[None], len(b), axis=0) if a.ndim == 1 else np.ascontiguousarray(a, dtype=float)
+        out = np.empty(len(b), dtype=bool)
+        self.kernel.legs_clear(*self.grid, self.table, a, b, floor_m, out)
+        return out
+
     def fan_test(self) -> Callable[[FloatArray, FloatArray, float], NDArray[np.bool_]] | None:
         """The shortcut's fan test on the grid (``_kernel.legs_clear``), with the kernel."""
-        kn = self.kernel
-        if kn is None:
-            return None
-
-        def fan(a: FloatArray, b: FloatArray, floor_m: float) -> NDArray[np.bool_]:
-            out = np.empty(len(b), dtype=bool)
-            kn.legs_clear(*self.grid, self.table, np.repeat(a[None], len(b), axis=0), b, floor_m, out)
-            return out
-
-        return fan
+        return None if self.kernel is None else self.legs_clear
 
     def fast_penalty(self, x: FloatArray, q: FloatArray, near: NearCylinders) -> FloatArray:
         p = self.p
@@ -673,7 +675,7 @@ def plan_fpapf(scenario: Scenario, *, params: FPAPFParams | None = None,
         if fld.moving:
             floor = min(floor, path_clearance(fld, raw))
         else:
-            low = ~fld.legs_clear(raw[:-1], raw[1:], floor_m=floor)
+            low = ~stepper.legs_clear(raw[:-1], raw[1:], floor)
             if low.any():
                 floor = min(floor, float(fld.leg_clearance(raw[:-1][low], raw[1:][low]).min()))
         path = shortcut(fld, raw, floor, horizon_m=p.shortcut_horizon_m, fan_test=stepper.fan_test())

@@ -158,7 +158,7 @@ def test_free_space_runs_are_repeated_free_steps(monkeypatch):
     from planners.obstacle_planners import fpapf
 
     sc = random_field(150, rng=np.random.default_rng(11))
-    small = FPAPFParams(pop_size=12, pso_iter=3)
+    small = FPAPFParams(pop_size=12, pso_iter=3, compiled=False)  # the numpy ray cast (the compiled one: test_kernel)
     macro = plan(sc, "fpapf", params=small, rng=np.random.default_rng(5))
     monkeypatch.setattr(fpapf, "free_run_steps", lambda *a: 0)
     single = plan(sc, "fpapf", params=small, rng=np.random.default_rng(5))
