@@ -225,14 +225,16 @@ def timed_samples(route: FloatArray, limits: VehicleLimits, *, spacing_m: float,
 
 
 def first_conflict(points: FloatArray, tau: FloatArray, now_sim: float, knowledge: Knowledge,
-                   params: ReplanParams, *, escaping: bool = False) -> Conflict | None:
+                   params: ReplanParams, *, escaping: bool = False,
+                   escaping_zones: bool = False) -> Conflict | None:
     """The earliest sample of the timed route that meets a known zone or track.
 
     ``escaping`` (a candidate route, not the route flown): where the route's first
     sample is already inside something's margin (a track came closer than predicted, a
     zone appeared around the vehicle), only samples deeper in it than that first one
     conflict; a route that leaves, or at least gets no closer, is not refused for where
-    the vehicle already is (``ESCAPE_TOLERANCE_M``).
+    the vehicle already is (``ESCAPE_TOLERANCE_M``). ``escaping_zones``: the same for
+    zones only (the route flown: :func:`conflict_to_act_on`).
     """
     best: Conflict | None = None
     if len(points) == 0:
@@ -247,7 +249,7 @@ def first_conflict(points: FloatArray, tau: FloatArray, now_sim: float, knowledg
         else:
             depth = np.linalg.norm(points - np.asarray(z.center), axis=1) - (z.radius + m)
         bad = depth < 0
-        if escaping and bad[first]:
+        if (escaping or escaping_zones) and bad[first]:
             bad &= depth < depth[first] - ESCAPE_TOLERANCE_M
         if bad.any():
             k = int(np.argmax(bad))
@@ -278,10 +280,19 @@ def conflict_to_act_on(points: FloatArray, tau: FloatArray, now_sim: float, know
                        params: ReplanParams) -> Conflict | None:
     """The conflict the monitor replans for: with a known zone anywhere on the timed
     route, with traffic only within ``params.act_s`` (:func:`first_conflict` with the
-    horizon cut to it; candidates are checked to the full horizon)."""
+    horizon cut to it; candidates are checked to the full horizon).
+
+    A vehicle already inside a zone's margin (a repaired route skirts the margin and the
+    flown position, extrapolated from telemetry, strays half a metre in) has a conflict
+    only if the route ahead goes deeper in than where it is (``escaping_zones``): the
+    route that leaves, or runs along the margin, is what it should fly. Counting the
+    vehicle's own position as the conflict held it at the margin's edge and replanned
+    from there (env3-popup at the emulator's line following, 50d21da: 3 holds in 5
+    flights). Traffic keeps the strict rule (a target's assumed size may be short).
+    """
     if params.act_s is not None and params.act_s < params.horizon_s:
         params = replace(params, horizon_s=params.act_s)
-    return first_conflict(points, tau, now_sim, knowledge, params)
+    return first_conflict(points, tau, now_sim, knowledge, params, escaping_zones=True)
 
 
 def point_at_time(route: FloatArray, limits: VehicleLimits, t_s: float,

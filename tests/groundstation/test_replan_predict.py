@@ -193,3 +193,28 @@ def test_a_wait_is_taken_only_when_it_still_clears_with_the_slack():
             pts, tau = timed_samples(out.path, lim, spacing_m=1.0, horizon_s=math.inf, holds={1: w + extra})
             assert first_conflict(pts, tau, 0.0, kn, p, escaping=True) is None, (slack, w, extra)
     assert got[0.0] == 2.0 and got[2.0] > 4.0, got
+
+
+def test_a_vehicle_just_inside_a_zones_margin_replans_only_if_the_route_goes_deeper():
+    from groundstation.replan.knowledge import KnownZone
+    from groundstation.replan.predict import conflict_to_act_on, timed_samples
+    from planners.scenario import TimedZone, VehicleLimits
+
+    kn = Knowledge(home=load_scenario("env3").home)
+    kn.zones[1] = KnownZone(ident=1, zone=TimedZone(kind="cylinder", center=(0.0, 50.0, 0.0), radius=8.0,
+                                                     height=40.0), sim_s=0.0, wall_s=0.0)
+    p = ReplanParams()  # margin 3 m: the margin's edge 11 m from the axis
+    lim = VehicleLimits()
+
+    def act(route):
+        pts, tau = timed_samples(np.asarray(route, dtype=float), lim, spacing_m=1.0, horizon_s=math.inf)
+        return conflict_to_act_on(pts, tau, 0.0, kn, p)
+
+    # 10.5 m from the axis, flying along the margin (tangent) and away: no conflict
+    assert act([[10.5, 50.0, 20.0], [10.5, 60.0, 20.0], [30.0, 90.0, 20.0]]) is None
+    # ... but a route that goes 2.4 m deeper in (to 0.1 m from the cylinder) is one, at once
+    c = act([[10.5, 50.0, 20.0], [7.5, 53.0, 20.0], [30.0, 90.0, 20.0]])
+    assert c is not None and c.what == "zone" and c.tau_s < 2.0
+    # outside the margin, a route that enters it by half a metre is a conflict as before
+    c = act([[12.0, 30.0, 20.0], [10.5, 50.0, 20.0], [12.0, 70.0, 20.0]])
+    assert c is not None and c.what == "zone"
