@@ -427,6 +427,121 @@ def legs_clear(start: NDArray[np.intp], items: NDArray[np.intp], grid: FloatArra
         out[m] = clear
 
 
+@njit(cache=True)
+def _escape_fitness(x: FloatArray, out: FloatArray, q: FloatArray, goal: FloatArray, cx: FloatArray,
+                    cy: FloatArray, r: FloatArray, h: FloatArray, rf: FloatArray, hf: FloatArray,
+                    tabu: FloatArray, tabu_r: FloatArray, margin: float, per_m: float,
+                    collision: float) -> None:  # pragma: no cover - compiled
+    """``fpapf._Stepper.escape``'s fitness at x (m, 3): the distance to the goal, the
+    penalty at x and its leg's middle (``_Stepper.penalty``'s formula), the tabu columns,
+    and the collision penalty for a leg q -> x not clear of the cylinders grown by the
+    floor (radii ``rf``, tops ``hf``)."""
+    leg = np.empty(3)
+    for i in range(x.shape[0]):
+        pen = 0.0
+        for half in range(2):
+            px = x[i, 0] if half == 0 else 0.5 * (x[i, 0] + q[0])
+            py = x[i, 1] if half == 0 else 0.5 * (x[i, 1] + q[1])
+            pz = x[i, 2] if half == 0 else 0.5 * (x[i, 2] + q[2])
+            for k in range(r.size):
+                dx, dy = px - cx[k], py - cy[k]
+                dh = max(math.sqrt(dx * dx + dy * dy) - r[k], 0.0)
+                dz = max(pz - h[k], 0.0) + max(-pz, 0.0)
+                d = math.sqrt(dh * dh + dz * dz)
+                pen += per_m * max(margin - d, 0.0) + (collision if d <= 0.0 else 0.0)
+        if tabu_r.size:
+            t = 0.0
+            for half in range(2):
+                px = x[i, 0] if half == 0 else 0.5 * (x[i, 0] + q[0])
+                py = x[i, 1] if half == 0 else 0.5 * (x[i, 1] + q[1])
+                for j in range(tabu_r.size):
+                    dx, dy = px - tabu[j, 0], py - tabu[j, 1]
+                    t += max(tabu_r[j] - math.sqrt(dx * dx + dy * dy), 0.0)
+            pen = pen + per_m * t
+        for j in range(3):
+            leg[j] = x[i, j]
+        gx, gy, gz = x[i, 0] - goal[0], x[i, 1] - goal[1], x[i, 2] - goal[2]
+        out[i] = (math.sqrt(gx * gx + gy * gy + gz * gz) + pen
+                  + (collision if _leg_hits(q, leg, cx, cy, rf, hf) else 0.0))
+
+
+@njit(cache=True)
+def _project(x: FloatArray, i: int, q: FloatArray, lo: FloatArray, hi: FloatArray,
+             reach: float) -> None:  # pragma: no cover - compiled
+    """``_Stepper.project`` of row i: within ``reach`` of q (``_bound_norm``), in the bounds."""
+    d0, d1, d2 = x[i, 0] - q[0], x[i, 1] - q[1], x[i, 2] - q[2]
+    s = min(1.0, reach / max(math.sqrt(d0 * d0 + d1 * d1 + d2 * d2), 1e-12))
+    x[i, 0] = min(max(q[0] + d0 * s, lo[0]), hi[0])
+    x[i, 1] = min(max(q[1] + d1 * s, lo[1]), hi[1])
+    x[i, 2] = min(max(q[2] + d2 * s, lo[2]), hi[2])
+
+
+@njit(cache=True)
+def escape_step(q: FloatArray, goal: FloatArray, lo: FloatArray, hi: FloatArray, start: NDArray[np.intp],
+                items: NDArray[np.intp], grid: FloatArray, table: FloatArray, tabu: FloatArray,
+                tabu_r: FloatArray, x0: FloatArray, r12: FloatArray, prm: FloatArray, reach: float,
+                floor: float, out: FloatArray, counts: NDArray[np.int64]) -> None:  # pragma: no cover
+    """``fpapf._Stepper.escape``'s swarm and guard (after its tabu and reach bookkeeping),
+    from the initial swarm ``x0`` (pop, 3) and the updates' ``r12`` (iters, 2, pop), drawn
+    by the caller as the numpy path draws them; the step into ``out``, the guarded steps
+    and evaluations it added into ``counts`` (2,)."""
+    idx = near_set(start, items, grid, table, q[0], q[1], reach + prm[MARGIN] + floor)
+    k = idx.size
+    cx, cy, r, h, rf, hf = np.empty(k), np.empty(k), np.empty(k), np.empty(k), np.empty(k), np.empty(k)
+    for i in range(k):
+        cx[i], cy[i], r[i], h[i] = table[idx[i], 0], table[idx[i], 1], table[idx[i], 2], table[idx[i], 3]
+        rf[i], hf[i] = r[i] + floor, h[i] + floor
+    margin, per_m, collision = prm[MARGIN], prm[PER_M], prm[COLLISION]
+    w, c1, c2 = prm[W], prm[C1], prm[C2]
+    vmax = prm[SIGMA] * reach / prm[REACH]
+    pop = x0.shape[0]
+    x = np.empty((pop, 3))
+    pbest = np.empty((pop, 3))
+    for i in range(pop):
+        for j in range(3):
+            x[i, j] = pbest[i, j] = x0[i, j]
+    pbest_f = np.empty(pop)
+    _escape_fitness(x, pbest_f, q, goal, cx, cy, r, h, rf, hf, tabu, tabu_r, margin, per_m, collision)
+    g = _argmin(pbest_f)
+    v = np.zeros((pop, 3))
+    fx = np.empty(pop)
+    gb = np.empty(3)
+    for it in range(r12.shape[0]):
+        for j in range(3):
+            gb[j] = pbest[g, j]
+        for i in range(pop):
+            c1r1, c2r2 = c1 * r12[it, 0, i], c2 * r12[it, 1, i]
+            # v <- w v + c1 r1 (pbest - x) + c2 r2 (gbest - x);  x <- x + v
+            for j in range(3):
+                v[i, j] = w * v[i, j] + c1r1 * (pbest[i, j] - x[i, j]) + c2r2 * (gb[j] - x[i, j])
+            s = min(1.0, vmax / max(math.sqrt(v[i, 0] ** 2 + v[i, 1] ** 2 + v[i, 2] ** 2), 1e-12))
+            for j in range(3):
+                v[i, j] = v[i, j] * s
+                x[i, j] = x[i, j] + v[i, j]
+            _project(x, i, q, lo, hi, reach)
+        _escape_fitness(x, fx, q, goal, cx, cy, r, h, rf, hf, tabu, tabu_r, margin, per_m, collision)
+        for i in range(pop):
+            if fx[i] < pbest_f[i]:
+                pbest_f[i] = fx[i]
+                for j in range(3):
+                    pbest[i, j] = x[i, j]
+        g = _argmin(pbest_f)
+    counts[0], counts[1] = 0, pop * (r12.shape[0] + 1)
+    # the guard (``_Stepper.guard(q, t, g_best, g_best)``): g_best, then shorter steps
+    cand = np.empty(3)
+    for c in range(3):
+        for j in range(3):
+            cand[j] = pbest[g, j] if c == 0 else q[j] + (0.5 if c == 1 else 0.25) * (pbest[g, j] - q[j])
+        if not _leg_hits(q, cand, cx, cy, r, h):
+            for j in range(3):
+                out[j] = cand[j]
+            counts[0] = int(c != 0)
+            return
+    for j in range(3):
+        out[j] = q[j]
+    counts[0] = 1
+
+
 def cylinder_grid(table: FloatArray, cell_m: float) -> tuple[NDArray[np.intp], NDArray[np.intp], FloatArray]:
     """A uniform grid over the cylinders' centres (``table`` (n, 4): x, y, radius, height)
     for :func:`near_set` and :func:`free_run`: ``(start, items, grid)``, the cylinders of
@@ -446,4 +561,4 @@ def cylinder_grid(table: FloatArray, cell_m: float) -> tuple[NDArray[np.intp], N
     return start, items, grid
 
 
-__all__ = ["cylinder_grid", "fast_step", "free_run", "legs_clear", "near_set", "swarm"]
+__all__ = ["cylinder_grid", "escape_step", "fast_step", "free_run", "legs_clear", "near_set", "swarm"]

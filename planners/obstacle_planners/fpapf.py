@@ -624,10 +624,19 @@ class _Stepper:
         reach = self.escape_reach
         self.escape_reach = min(2 * reach, p.escape_max_reach_m)
         floor = p.shortcut_clearance_m
-        near = self.f.near(q, reach + p.safety_margin_m + floor)
         u = rng.standard_normal((p.pop_size, 3))
         u *= (reach * rng.random((p.pop_size, 1)) ** (1 / 3)) / np.linalg.norm(u, axis=-1, keepdims=True)
         x = self.project(q + u, q, reach)
+        if self.kernel is not None:  # the same swarm compiled, on the same draws
+            r12 = rng.random((p.escape_iter, 2, p.pop_size))  # _swarm's one (2, pop, 1) per iteration
+            out, counts = np.empty(3), np.zeros(2, np.int64)
+            self.kernel.escape_step(q, self.goal, self.f.lo, self.f.hi, *self.grid, self.table,
+                                    np.asarray(self.tabu), np.asarray(self.tabu_r), x, r12, self.prm, reach,
+                                    floor, out, counts)
+            self.guarded += int(counts[0])
+            self.nfev += int(counts[1])
+            return out
+        near = self.f.near(q, reach + p.safety_margin_m + floor)
 
         def fit(y: FloatArray) -> FloatArray:
             self.nfev += len(y)

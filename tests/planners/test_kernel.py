@@ -112,3 +112,17 @@ def test_grid_legs_test_equals_the_fields(field300, grid300):
             kernel.legs_clear(start, items, grid, table, np.repeat(a[None], len(b), axis=0), b, floor, out)
             np.testing.assert_array_equal(out, ref)
     assert 0 < ref.mean() < 1
+
+
+def test_compiled_escape_equals_the_numpy_escape():
+    """A seeded 1,000-cylinder route with an escape swarm: the compiled escape (the same
+    draws, fitness, swarm and guard) gives the numpy path's steps, evaluations and path."""
+    from planners import plan
+
+    sc = random_field(1000, rng=np.random.default_rng(0))
+    fast = plan(sc, "fpapf", params=FPAPFParams(compiled=True), rng=np.random.default_rng(5))
+    ref = plan(sc, "fpapf", params=FPAPFParams(compiled=False), rng=np.random.default_rng(5))
+    assert fast.status == ref.status == "exact" and fast.extra["escapes"] == ref.extra["escapes"] >= 1
+    assert fast.nfev == ref.nfev and fast.extra["steps"] == ref.extra["steps"]
+    assert fast.extra["guarded_steps"] == ref.extra["guarded_steps"]
+    np.testing.assert_allclose(fast.path, ref.path, atol=1e-6)
