@@ -268,6 +268,42 @@ def _argmin(a: FloatArray) -> int:  # pragma: no cover - compiled
 
 
 @njit(cache=True)
+def _free_step(q: FloatArray, goal: FloatArray, lo: FloatArray, hi: FloatArray, prm: FloatArray,
+               start: NDArray[np.intp], items: NDArray[np.intp], grid: FloatArray, table: FloatArray,
+               tabu: FloatArray, tabu_r: FloatArray, out: FloatArray) -> int:  # pragma: no cover - compiled
+    """``fpapf._Stepper.free_step`` (nothing within reach): the fused step of q_apf and the
+    reach ball's point nearest the goal, repeated along the line while the next steps
+    would be free too (:func:`free_run`); into ``out``; returns the free steps it stands for."""
+    ka, reach, max_step, a = prm[K_ATT], prm[REACH], prm[MAX_STEP], prm[ALPHA]
+    gx, gy, gz = goal[0] - q[0], goal[1] - q[1], goal[2] - q[2]
+    ax, ay, az = _scale(ka * gx, ka * gy, ka * gz, max_step)
+    bx, by, bz = _scale(gx, gy, gz, reach)
+    step, apf, ball = np.empty(3), np.empty(3), np.empty(3)
+    apf[0], apf[1], apf[2], ball[0], ball[1], ball[2] = ax, ay, az, bx, by, bz
+    for j in range(3):
+        q_apf = min(max(q[j] + apf[j], lo[j]), hi[j])
+        g_best = min(max(q[j] + ball[j], lo[j]), hi[j])
+        step[j] = a * q_apf + (1.0 - a) * g_best - q[j]
+    d_goal = math.sqrt(gx * gx + gy * gy + gz * gz)
+    s_len = math.sqrt(step[0] * step[0] + step[1] * step[1] + step[2] * step[2])
+    if s_len == 0 or d_goal * ka < max_step or d_goal < reach:
+        for j in range(3):
+            out[j] = q[j] + step[j]
+        return 0
+    far = d_goal - max(max_step / ka, reach)  # keep the bounded lengths
+    if tabu_r.size:
+        near = math.inf
+        for i in range(tabu_r.size):
+            dx, dy = tabu[i, 0] - q[0], tabu[i, 1] - q[1]
+            near = min(near, math.sqrt(dx * dx + dy * dy) - tabu_r[i])
+        far = min(far, near - reach)
+    extra = free_run(start, items, grid, table, q, step, prm[NEAR_R], int(max(0.0, far) // s_len))
+    for j in range(3):
+        out[j] = q[j] + (1 + extra) * step[j]
+    return 1 + extra
+
+
+@njit(cache=True)
 def fast_step(q: FloatArray, goal: FloatArray, lo: FloatArray, hi: FloatArray, prm: FloatArray,
               closed_form: bool, start: NDArray[np.intp], items: NDArray[np.intp], grid: FloatArray,
               table: FloatArray, tabu: FloatArray, tabu_r: FloatArray, normals: FloatArray,
@@ -276,13 +312,14 @@ def fast_step(q: FloatArray, goal: FloatArray, lo: FloatArray, hi: FloatArray, p
     repulsion, q_apf, the swarm's known optimum (or the swarm, :func:`swarm`, on the
     random numbers ``normals``, ``r12``), the fusion and the guard.
 
-    Returns a code: 0, ``out`` (3,) is the step and ``counts`` (2,) the guarded steps and
-    evaluations it added; 1, the swarm is needed and no random numbers were given
-    (``normals.shape[0] == 0``): call again with them, drawn as the numpy path draws them;
-    2, a free step (nothing in range): the caller takes it (``_Stepper.free_step``)."""
+    Returns a code: 0, ``out`` (3,) is the step and ``counts`` (3,) the guarded steps,
+    evaluations and free steps it added (a free step, nothing in range:
+    ``_Stepper.free_step``, :func:`_free_step`); 1, the swarm is needed and no random
+    numbers were given (``normals.shape[0] == 0``): call again with them, drawn as the
+    numpy path draws them."""
     idx = near_set(start, items, grid, table, q[0], q[1], prm[NEAR_R])
     k, t = idx.size, tabu_r.size
-    counts[0] = counts[1] = 0
+    counts[0] = counts[1] = counts[2] = 0
     if closed_form and k == 0:
         free = True
         for i in range(t):
@@ -290,7 +327,8 @@ def fast_step(q: FloatArray, goal: FloatArray, lo: FloatArray, hi: FloatArray, p
             if math.sqrt(dx * dx + dy * dy) < prm[REACH] + tabu_r[i]:
                 free = False
         if free:
-            return 2
+            counts[2] = _free_step(q, goal, lo, hi, prm, start, items, grid, table, tabu, tabu_r, out)
+            return 0
     cx, cy, r, h = np.empty(k), np.empty(k), np.empty(k), np.empty(k)
     for i in range(k):
         cx[i], cy[i], r[i], h[i] = table[idx[i], 0], table[idx[i], 1], table[idx[i], 2], table[idx[i], 3]

@@ -491,17 +491,16 @@ class _Stepper:
         assert kn is not None
         tabu = np.asarray(self.tabu) if self.tabu else _EMPTY3
         tabu_r = np.asarray(self.tabu_r) if self.tabu else _EMPTY
-        out, counts = np.empty(3), np.zeros(2, np.int64)
+        out, counts = np.empty(3), np.zeros(3, np.int64)
         args = (q, self.goal, f.lo, f.hi, self.prm, self.closed_form, *self.grid, self.table, tabu, tabu_r)
         code = kn.fast_step(*args, _EMPTY3, _NO_R12, out, counts)
         if code == 1:
             normals = self.rng.standard_normal((p.pop_size, 3))
             r12 = self.rng.random((p.pso_iter, 2, p.pop_size))  # fast_pso's (iters, 2, pop, 1) stream
             code = kn.fast_step(*args, normals, r12, out, counts)
-        if code == 2:
-            return self.free_step(q)
         self.guarded += int(counts[0])
         self.nfev += int(counts[1])
+        self.free_steps += int(counts[2])
         return out
 
     def legs_clear(self, a: FloatArray, b: FloatArray, floor_m: float) -> NDArray[np.bool_]:
