@@ -1,4 +1,4 @@
-"""FPAPF's swarm in large static cylinder fields as one compiled loop (numba).
+"""FPAPF's step in large static cylinder fields as compiled loops (numba).
 
 Why a hand-written compiled kernel: performance, nothing else. The swarm of one FPAPF
 step is 9 rounds (the initial cloud and ``pso_iter`` = 8 updates) over 40 candidates,
@@ -7,7 +7,10 @@ in range: a few hundred floating-point operations per array call, against numpy'
 per-call overhead of 1-2.5 us on a loaded machine. About half of a 1,000-cylinder plan
 was that overhead, and no batching can remove it: each round starts where the last one
 left the swarm, each step where the last one ended. Here the same arithmetic is one loop
-over candidates and cylinders, a few microseconds a step.
+over candidates and cylinders, a few microseconds a step; and with it the rest of the
+step given the field (:func:`fast_step`: the near set from a uniform grid, the
+repulsion, the fusion, the guard, free runs), the escape swarm (:func:`escape_step`) and
+the shortcut's leg test (:func:`legs_clear`), each the numpy code's formula.
 
 What stays outside: the random numbers. The caller draws them with the plan's
 ``numpy.random.Generator`` exactly as the numpy path does (the initial cloud's standard
@@ -15,11 +18,12 @@ normals, then every update's ``r1, r2`` at once), so the compiled and the numpy 
 the same stream and give the same candidates, to the rounding of a sum's order
 (``tests/planners/test_kernel.py``: the same steps, evaluations and path).
 
-What numba costs: a compile on the first call in a process (about 2-5 s; ``cache=True``
-keeps the machine code in ``__pycache__`` so later processes load it in well under a
-second), and the import of numba itself (a few tenths of a second, done only when a
-large static field is planned). Without numba the numpy path runs
-(``FPAPFParams.compiled``).
+What numba costs: a compile on the first call in a process (6-10 s on two busy cores
+for all of them; scalar loops and out parameters rather than array expressions and
+tuple returns halved it), kept by ``cache=True`` in ``__pycache__`` so later processes
+load the machine code in under a second; and the import of numba itself (a few tenths
+of a second, done only when a large static field is planned). Without numba the numpy
+path runs (``FPAPFParams.compiled``).
 """
 
 from __future__ import annotations

@@ -104,13 +104,17 @@ inside the margins. What we changed, and why:
   left the swarm), so the whole step given the field is one hand-written loop compiled
   by numba (``planners.obstacle_planners._kernel.fast_step``): the near set from a
   uniform grid (the k-d tree's set, in its order), the repulsion, the known optimum, the
-  swarm, the fusion and the exact guard; free runs by the same ray cast on the grid.
-  The swarm's random numbers are drawn outside, from the plan's Generator in the numpy
-  path's order, so a seed gives the same steps, evaluations and path either way
-  (tested). The numpy step stays the reference, and runs small fields, prisms and
-  moving obstacles. What numba costs: a compile on the first large-field plan of a
-  process (~3-6 s on two busy cores), kept by ``cache=True`` in ``__pycache__`` for later
-  processes (~0.5 s to load), and the numba dependency.
+  swarm, the fusion and the exact guard; free steps and their runs by the same ray cast
+  on the grid; the escape swarm (``escape_step``) and the shortcut's fan test
+  (``legs_clear``) likewise. The random numbers are drawn outside, from the plan's
+  Generator in the numpy path's order, so a seed gives the same steps, evaluations and
+  path either way (tested). The numpy step stays the reference, and runs small fields,
+  prisms and moving obstacles. On ``bench scale`` (10 seeds) FPAPF's plan time without
+  the verification went to 5 / 8 / 34 ms at 100 / 1,000 / 10,000 cylinders (0.18 /
+  0.28 / 0.19 of BIT*'s first solution; with the verification, which is now half of it
+  or more, 0.32 / 0.59 / 0.39). What numba costs: a compile on the first large-field
+  plan of a process (~6-10 s on two busy cores), kept by ``cache=True`` in
+  ``__pycache__`` for later processes (under a second to load), and the dependency.
 """
 
 from __future__ import annotations
