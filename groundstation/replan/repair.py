@@ -29,10 +29,13 @@ from planners.scenario import Scenario
 FloatArray = NDArray[np.float64]
 #: Via points at these multiples of the conflict object's reach from its centre (the
 #: reach holds the margins already: the nearest that passes the checks is the shortest).
-#: Below 1: the reach is that of the conflict's time, and a moving target has moved on by
-#: the time the vehicle passes the via point; every candidate is checked on its own timing
-#: (``first_conflict``), so a nearer one that passes is as safe and shorter.
-REACH_MULTIPLES = (0.5, 0.7, 0.85, 1.0, 1.2, 1.5, 2.0, 2.7)
+REACH_MULTIPLES = (1.0, 1.2, 1.5, 2.0, 2.7)
+#: ... and for traffic nearer too: the reach is that of the conflict's time, and a moving
+#: target has moved on by the time the vehicle passes the via point; every candidate is
+#: checked on its own timing (``first_conflict``), so a nearer one that passes is as safe
+#: and shorter. Not for zones: a via point inside the reach makes the legs hug the margin,
+#: and the flown track, which cuts corners, strays into it (env3-popup: held at its edge).
+TRAFFIC_REACH_MULTIPLES = (0.5, 0.7, 0.85)
 
 
 def _unit(v: FloatArray) -> FloatArray | None:
@@ -85,7 +88,7 @@ def _vias(centre: FloatArray, reach: float, route_dir: FloatArray, vel: FloatArr
     if vel is not None and away is not None:  # straight away from the track (escaping it)
         dirs.append(away)
     out = []
-    for k in REACH_MULTIPLES:
+    for k in (TRAFFIC_REACH_MULTIPLES if vel is not None else ()) + REACH_MULTIPLES:
         for d in dirs:
             base = centre if d[2] == 0 else np.array([point[0], point[1], centre[2]])
             v = base + k * reach * d
