@@ -472,6 +472,7 @@ class Vehicle:
                 self._end_key = (self._generation, seq)
                 self._leg_end_mps = 0.0 if cmd == Cmd.NAV_LOITER_UNLIM else self._end_speed(items, seq, origin, target)
             self._leg = (origin, target, self._leg_end_mps)
+            reached = reached or self._passed(origin, target, 2 * radius)
         if cmd == Cmd.NAV_LOITER_UNLIM:
             return target
         if reached:
@@ -484,6 +485,17 @@ class Vehicle:
                 if leg is not None and hold_s <= 0:
                     self._finish = leg  # fly on to the vertex (_finishing)
         return target
+
+    def _passed(self, origin: FloatArray, target: FloatArray, within_m: float) -> bool:
+        """Whether the vehicle is past the end of the leg ``origin`` -> ``target`` along it,
+        less than ``within_m`` from the target: reached, as ArduPilot's ``AC_WPNav`` calls
+        a waypoint reached when its track target arrives (a turn taken fast can swing
+        wider than the acceptance radius; turning back to it cost seconds)."""
+        seg = target - origin
+        length = float(np.linalg.norm(seg))
+        if length < 1e-6 or float(np.linalg.norm(target - self.pos)) >= within_m:
+            return False
+        return float(np.dot(self.pos - origin, seg / length)) >= length
 
     def _finishing(self) -> bool:
         """Whether the waypoint reached at its acceptance radius is still ahead along its leg.
