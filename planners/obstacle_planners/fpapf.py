@@ -344,7 +344,10 @@ class _Stepper:
         self.centres = None if self.table is None else self.table[:, 0] + 1j * self.table[:, 1]
         self.kernel = _compiled(p.compiled) if self.fast else None
         if self.kernel is not None and self.table is not None and field_.index is not None:
+            self.table = np.ascontiguousarray(self.table, dtype=float)
             self.grid = self.kernel.cylinder_grid(self.table, self.near_radius + field_.index.r_max)
+            # float64 always: a scenario with integer bounds would compile every kernel again
+            self.lo, self.hi = np.asarray(field_.lo, dtype=float), np.asarray(field_.hi, dtype=float)
             self.prm = np.array([p.k_att, p.k_rep, p.influence_m, p.sigma, p.max_step_m, p.reach_m,
                                  p.safety_margin_m, p.penalty_per_m, p.collision_penalty, p.alpha, p.pso_w,
                                  p.pso_c1, p.pso_c2, self.near_radius])
@@ -491,12 +494,12 @@ class _Stepper:
     def compiled_step(self, q: FloatArray) -> FloatArray:
         """``fast_step`` as one compiled call (``_kernel.fast_step``); called again with the
         swarm's random numbers when it needs them, drawn as ``fast_pso`` draws them."""
-        p, f, kn = self.p, self.f, self.kernel
+        p, kn = self.p, self.kernel
         assert kn is not None
-        tabu = np.asarray(self.tabu) if self.tabu else _EMPTY3
-        tabu_r = np.asarray(self.tabu_r) if self.tabu else _EMPTY
+        tabu = np.asarray(self.tabu, dtype=float) if self.tabu else _EMPTY3
+        tabu_r = np.asarray(self.tabu_r, dtype=float) if self.tabu else _EMPTY
         out, counts = np.empty(3), np.zeros(3, np.int64)
-        args = (q, self.goal, f.lo, f.hi, self.prm, self.closed_form, *self.grid, self.table, tabu, tabu_r)
+        args = (q, self.goal, self.lo, self.hi, self.prm, self.closed_form, *self.grid, self.table, tabu, tabu_r)
         code = kn.fast_step(*args, _EMPTY3, _NO_R12, out, counts)
         if code == 1:
             normals = self.rng.standard_normal((p.pop_size, 3))
@@ -515,7 +518,7 @@ class _Stepper:
         b = np.ascontiguousarray(b, dtype=float)
         a = np.repeat(a[None], len(b), axis=0) if a.ndim == 1 else np.ascontiguousarray(a, dtype=float)
         out = np.empty(len(b), dtype=bool)
-        self.kernel.legs_clear(*self.grid, self.table, a, b, floor_m, out)
+        self.kernel.legs_clear(*self.grid, self.table, a, b, float(floor_m), out)
         return out
 
     def fan_test(self) -> Callable[[FloatArray, FloatArray, float], NDArray[np.bool_]] | None:
@@ -633,9 +636,10 @@ class _Stepper:
         if self.kernel is not None:  # the same swarm compiled, on the same draws
             r12 = rng.random((p.escape_iter, 2, p.pop_size))  # _swarm's one (2, pop, 1) per iteration
             out, counts = np.empty(3), np.zeros(2, np.int64)
-            self.kernel.escape_step(q, self.goal, self.f.lo, self.f.hi, *self.grid, self.table,
-                                    np.asarray(self.tabu), np.asarray(self.tabu_r), x, r12, self.prm, reach,
-                                    floor, out, counts)
+            self.kernel.escape_step(q, self.goal, self.lo, self.hi, *self.grid, self.table,
+                                    np.asarray(self.tabu, dtype=float), np.asarray(self.tabu_r, dtype=float),
+                                    np.ascontiguousarray(x, dtype=float), r12, self.prm, float(reach),
+                                    float(floor), out, counts)
             self.guarded += int(counts[0])
             self.nfev += int(counts[1])
             return out

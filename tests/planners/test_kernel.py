@@ -126,3 +126,21 @@ def test_compiled_escape_equals_the_numpy_escape():
     assert fast.nfev == ref.nfev and fast.extra["steps"] == ref.extra["steps"]
     assert fast.extra["guarded_steps"] == ref.extra["guarded_steps"]
     np.testing.assert_allclose(fast.path, ref.path, atol=1e-6)
+
+
+def test_one_compiled_signature_whatever_the_scenarios_number_types():
+    """Integer bounds and parameters reach the kernels as float64: no second compile
+    (seconds each) for a scenario written with whole numbers."""
+    import dataclasses
+
+    from planners import plan
+    from planners.scenario import Bounds
+
+    sc = random_field(300, rng=np.random.default_rng(3))
+    hi = [int(v) + 1 for v in (sc.bounds.x[1], sc.bounds.y[1], sc.bounds.z[1])]
+    whole = dataclasses.replace(sc, bounds=Bounds(x=(0, hi[0]), y=(0, hi[1]), z=(0, hi[2])))
+    params = FPAPFParams(reach_m=6, safety_margin_m=4, shortcut_clearance_m=2, escape_reach_m=24, tabu_radius_m=6)
+    for s in (sc, whole):
+        assert plan(s, "fpapf", params=params, rng=np.random.default_rng(5)).status == "exact"
+    for fn in (kernel.fast_step, kernel.legs_clear):
+        assert len(fn.signatures) == 1, fn.signatures
