@@ -64,6 +64,9 @@ def run() -> list[Row]:
             Row(bench="scale", name=f"n={n} fpapf successes", value=float(f["successes"]), unit="runs",
                 baseline=float(b["successes"]), baseline_name="BIT* successes", target=f"{SEEDS}/{SEEDS}"),
         ]
+    rows.append(Row(bench="scale", name="untimed warm-up (imports, FPAPF's JIT compile or its cache's load)",
+                    value=rep.warm_up_s, unit="s",
+                    note="numba compiles FPAPF's large-field kernels once; cache=True keeps them for later runs"))
     a, z = rep.table[SIZES[0]]["fpapf"]["time_per_m_ms"], rep.table[SIZES[-1]]["fpapf"]["time_per_m_ms"]
     rows.append(Row(bench="scale", name=f"fpapf time per metre n={SIZES[-1]}", value=z, unit="ms/m", baseline=a,
                     baseline_name=f"n={SIZES[0]}", target="ratio <= 2"))
