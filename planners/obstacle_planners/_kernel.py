@@ -229,14 +229,6 @@ def _scale(vx: float, vy: float, vz: float, limit: float) -> tuple[float, float,
 
 
 @njit(cache=True)
-def _clip(p: FloatArray, lo: FloatArray, hi: FloatArray) -> FloatArray:  # pragma: no cover - compiled
-    out = np.empty(3)
-    for j in range(3):
-        out[j] = min(max(p[j], lo[j]), hi[j])
-    return out
-
-
-@njit(cache=True)
 def _leg_hits(a: FloatArray, b: FloatArray, cx: FloatArray, cy: FloatArray, r: FloatArray,
               h: FloatArray) -> bool:  # pragma: no cover - compiled
     """``_field.segments_hit_cylinders`` of one leg a -> b against cylinders (k,): exact."""

@@ -604,12 +604,9 @@ class _Stepper:
         if self.tabu:
             tabu_d = np.linalg.norm(np.asarray(self.tabu)[:, :2] - q[:2], axis=-1) - np.asarray(self.tabu_r)
             far = min(far, float(tabu_d.min()) - p.reach_m)
-        # the steps whose points have no wall within near_radius: one ray cast
-        n_max = int(max(0.0, far) // s_len)
-        if self.kernel is not None:
-            extra = self.kernel.free_run(*self.grid, self.table, q, step, self.near_radius, n_max)
-        else:
-            extra = free_run_steps(index, q, step, self.near_radius, n_max)
+        # the steps whose points have no wall within near_radius: one ray cast (compiled
+        # steps take theirs in the kernel, ``_kernel._free_step``)
+        extra = free_run_steps(index, q, step, self.near_radius, int(max(0.0, far) // s_len))
         self.free_steps += 1 + extra
         return q + (1 + extra) * step
 
