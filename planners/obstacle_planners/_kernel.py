@@ -576,14 +576,24 @@ def escape_step(q: FloatArray, goal: FloatArray, lo: FloatArray, hi: FloatArray,
     counts[0] = 1
 
 
+#: Cells of :func:`cylinder_grid` before it grows its cells (8 MB of ``start``).
+GRID_MAX_CELLS = 1 << 20
+
+
 def cylinder_grid(table: FloatArray, cell_m: float) -> tuple[NDArray[np.intp], NDArray[np.intp], FloatArray]:
     """A uniform grid over the cylinders' centres (``table`` (n, 4): x, y, radius, height)
     for :func:`near_set` and :func:`free_run`: ``(start, items, grid)``, the cylinders of
     cell ``(i, j)`` being ``items[start[i * ny + j]:start[i * ny + j + 1]]`` and ``grid``
     ``(x0, y0, cell, nx, ny, r_max)``. With cells about a query's radius each query reads
     nine cells, a few cylinders at the densities of issue 22 (the k-d tree of
-    ``planners.spatial`` answers the same sets, at a Python call per query)."""
+    ``planners.spatial`` answers the same sets, at a Python call per query). A sparse
+    field over a large area gets larger cells (at most ``GRID_MAX_CELLS`` or 16 per
+    cylinder): the queries read more cylinders per cell, with the same answers."""
     x0, y0 = float(table[:, 0].min()), float(table[:, 1].min())
+    span_x, span_y = float(table[:, 0].max()) - x0, float(table[:, 1].max()) - y0
+    cap = max(GRID_MAX_CELLS, 16 * len(table))
+    while (span_x / cell_m + 1) * (span_y / cell_m + 1) > cap:
+        cell_m *= 2.0
     ix = np.floor((table[:, 0] - x0) / cell_m).astype(np.intp)
     iy = np.floor((table[:, 1] - y0) / cell_m).astype(np.intp)
     nx, ny = int(ix.max()) + 1, int(iy.max()) + 1

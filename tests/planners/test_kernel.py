@@ -144,3 +144,21 @@ def test_one_compiled_signature_whatever_the_scenarios_number_types():
         assert plan(s, "fpapf", params=params, rng=np.random.default_rng(5)).status == "exact"
     for fn in (kernel.fast_step, kernel.legs_clear):
         assert len(fn.signatures) == 1, fn.signatures
+
+
+def test_sparse_field_over_a_large_area_gets_larger_cells():
+    """100 cylinders over 2,000 km: the grid stays small (its cells grow) and answers the
+    index's near sets."""
+    from planners.spatial import CylinderIndex
+
+    rng = np.random.default_rng(6)
+    c = rng.uniform(0, 2e6, (100, 2))
+    r, h = rng.uniform(4, 9, 100), rng.uniform(10, 60, 100)
+    index = CylinderIndex(c, r, h)
+    table = cylinder_table(index)
+    start, items, grid = kernel.cylinder_grid(table, 19.0)
+    assert start.size <= kernel.GRID_MAX_CELLS + 1 and grid[2] > 19.0
+    for xy in np.vstack([c[:20] + 12.0, rng.uniform(0, 2e6, (20, 2))]):
+        for radius in (10.0, 5e4):
+            np.testing.assert_array_equal(kernel.near_set(start, items, grid, table, xy[0], xy[1], radius),
+                                          index.within(xy, radius))
