@@ -109,12 +109,14 @@ inside the margins. What we changed, and why:
   (``legs_clear``) likewise. The random numbers are drawn outside, from the plan's
   Generator in the numpy path's order, so a seed gives the same steps, evaluations and
   path either way (tested). The numpy step stays the reference, and runs small fields,
-  prisms and moving obstacles. On ``bench scale`` (10 seeds) FPAPF's plan time without
-  the verification went to 5 / 8 / 34 ms at 100 / 1,000 / 10,000 cylinders (0.18 /
-  0.28 / 0.19 of BIT*'s first solution; with the verification, which is now half of it
-  or more, 0.32 / 0.59 / 0.39). What numba costs: a compile on the first large-field
-  plan of a process (~6-10 s on two busy cores), kept by ``cache=True`` in
-  ``__pycache__`` for later processes (under a second to load), and the dependency.
+  prisms and moving obstacles. On ``bench scale`` (10 seeds, two runs) FPAPF's plan time
+  without the verification went to 5-6 / 8 / 27-34 ms at 100 / 1,000 / 10,000 cylinders
+  (0.16-0.21 / 0.27-0.28 / 0.16-0.19 of BIT*'s first solution; with the verification,
+  now half of FPAPF's time or more, 0.32-0.34 / 0.58-0.59 / 0.36-0.39), lengths 0.95x
+  BIT*'s at twice FPAPF's time and 0.98x BIT*'s at 1 s. What numba costs: a compile on
+  the first large-field plan of a process (~10-12 s of CPU for all the kernels on two
+  busy cores), kept by ``cache=True`` in ``__pycache__`` for later processes (under a
+  second to load), and the dependency.
 """
 
 from __future__ import annotations
