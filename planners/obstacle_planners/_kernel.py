@@ -18,7 +18,7 @@ normals, then every update's ``r1, r2`` at once), so the compiled and the numpy 
 the same stream and give the same candidates, to the rounding of a sum's order
 (``tests/planners/test_kernel.py``: the same steps, evaluations and path).
 
-What numba costs: a compile on the first call in a process (6-10 s on two busy cores
+What numba costs: a compile on the first call in a process (10-12 s of CPU on two busy cores
 for all of them; scalar loops and out parameters rather than array expressions and
 tuple returns halved it), kept by ``cache=True`` in ``__pycache__`` so later processes
 load the machine code in under a second; and the import of numba itself (a few tenths
