@@ -185,9 +185,14 @@ async def test_map1_agl_is_terrain_clearance_and_the_side_view_shows_real_altitu
         shown_agl = float(dict(panel.lines)["Altitude"].split()[1])
         assert shown_agl == pytest.approx(float(terrain_clearance(sc, p)[0]), abs=1.0)
         assert float(sc.terrain_height(p[0, 0], p[0, 1])) > 1  # over terrain, not the datum
-        # hold there: the side view settles on the real altitude, below the planned climb
+        # hold there, then off the line: the side view settles on the real altitude
         await pilot.press("H")
         await wait_until(pilot, lambda: scr.telemetry().mode == "HOLD", what="HOLD")
+        # off the planned line (the emulator follows the planned legs): 25 m straight up
+        emu, z = app.session.emulator, float(scr.telemetry().local[2])
+        emu.call(lambda: emu.emulator.vehicle.takeoff(z - float(emu.emulator.vehicle.launch[2]) + 25.0))
+        await wait_until(pilot, lambda: scr.telemetry().local[2] > z + 24.0 and scr.telemetry().mode == "HOLD",
+                         timeout_s=60, what=lambda: f"25 m up and holding ({scr.telemetry().local}, from {z:.1f})")
         await wait_until(pilot, lambda: abs(prof.vehicle_z - scr.telemetry().local[2]) < 1.0, timeout_s=30,
                          what=lambda: f"side view at the real altitude ({prof.vehicle_z}, {scr.telemetry().local})")
         t = scr.telemetry()
