@@ -114,12 +114,15 @@ def _shape_terms(paths: FloatArray, params: CostParams | None) -> tuple[FloatArr
 
 
 def collision_cost(scenario: Scenario, points: FloatArray, times: FloatArray | None,
-                   params: CostParams, scale: float) -> FloatArray:
-    """f2 on ``points`` (..., m, 3) without their first and last point, times ``scale``."""
+                   params: CostParams, scale: float, cylinders: FloatArray | None = None) -> FloatArray:
+    """f2 on ``points`` (..., m, 3) without their first and last point, times ``scale``;
+    ``cylinders`` is the cylinder clearance of ``points`` (..., m) if known."""
     inner = points[..., 1:-1, :]
     clear = geometry.terrain_clearance(scenario, inner)
     if scenario.obstacles:
-        clear = np.minimum(clear, geometry.cylinder_clearance(scenario, inner))
+        cyl = (geometry.cylinder_clearance(scenario, inner) if cylinders is None
+               else cylinders[..., 1:-1])
+        clear = np.minimum(clear, cyl)
     if scenario.prisms or scenario.no_fly_zones:
         # only solids nearer than the clearance so far can lower it (planners.prisms)
         clear = np.minimum(clear, prisms.prism_clearance(scenario, inner, reach=clear))
@@ -217,11 +220,15 @@ def radar_cost(scenario: Scenario, points: FloatArray, params: CostParams, scale
 
 
 def cost(scenario: Scenario, paths: ArrayLike, *, params: CostParams | None = None,
-         dense: bool | None = None, spacing: float | None = None) -> CostTerms:
+         dense: bool | None = None, spacing: float | None = None,
+         cylinders: FloatArray | None = None) -> CostTerms:
     """The paper's cost of every path in ``paths`` (..., n, 3): terms shaped (...).
 
     ``params`` defaults to ``scenario.cost``; ``dense`` overrides ``params.dense``;
-    ``spacing`` overrides the sampling spacing of ``geometry.sample_legs``.
+    ``spacing`` overrides the sampling spacing of ``geometry.sample_legs``;
+    ``cylinders`` is the cylinder clearance of the dense samples (..., m) when the caller
+    has it (the verification shares it with the metrics; ValueError if it is not of the
+    dense samples).
     """
     p = np.asarray(paths, dtype=float)
     if p.ndim < 2 or p.shape[-1] != 3 or p.shape[-2] < 2:
@@ -238,11 +245,14 @@ def cost(scenario: Scenario, paths: ArrayLike, *, params: CostParams | None = No
         pts, leg_index = p, None
         if scenario.moving_obstacles:
             times = geometry.leg_times(scenario, p)
+    if cylinders is not None and (not dense or cylinders.shape != pts.shape[:-1]):
+        raise ValueError(f"cylinders: expected the clearance of the dense samples {pts.shape[:-1]}, "
+                         f"got shape {cylinders.shape}" + ("" if dense else " (sampling is not dense)"))
     scale = n / pts.shape[-2]
     f1, f4 = _shape_terms(p, params)
     terms = [_nan_to_inf(f) for f in (
         f1,
-        collision_cost(scenario, pts, times, params, scale),
+        collision_cost(scenario, pts, times, params, scale, cylinders),
         _altitude_term(scenario, p, pts, params, scale, dense),
         f4,
         radar_cost(scenario, pts, params, scale, p if leg_index is not None else None, leg_index),

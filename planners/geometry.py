@@ -189,7 +189,7 @@ def moving_clearance(scenario: Scenario, points: ArrayLike, times: ArrayLike) ->
 
 
 def obstacle_clearance(scenario: Scenario, points: ArrayLike, times: ArrayLike | None = None,
-                       *, ground: bool | None = None) -> FloatArray:
+                       *, ground: bool | None = None, cylinders: FloatArray | None = None) -> FloatArray:
     """The physical safety distance: min of terrain, cylinder and moving clearance.
 
     Radars are excluded (threats, not solids). ``times`` (broadcasting with the
@@ -198,9 +198,12 @@ def obstacle_clearance(scenario: Scenario, points: ArrayLike, times: ArrayLike |
     (``None``) counts it only when the scenario has a terrain, so that on the flat
     ground of the obstacle fields (Env 1-4) the safety distance is the distance to the
     obstacles, as in the paper's tables.
+    ``cylinders``: :func:`cylinder_clearance` of the same points when the caller has it
+    already (the verification computes it once for its metrics and its cost:
+    ``planners.obstacle_planners._rollout.finish``).
     """
     p = _points(points)
-    c = cylinder_clearance(scenario, p)
+    c = cylinder_clearance(scenario, p) if cylinders is None else cylinders
     if scenario.prisms or scenario.no_fly_zones:
         c = np.minimum(c, prisms.prism_clearance(scenario, p, reach=c))
     if ground or (ground is None and scenario.terrain is not None):

@@ -68,14 +68,24 @@ def _weighted_mean(values: np.ndarray, w: np.ndarray) -> float:
     return float((values * w).sum() / total)
 
 
-def path_metrics(scenario: Scenario, path: ArrayLike) -> dict[str, Any]:
-    """Metrics of one path (n, 3) as a JSON-friendly dict (see the module docstring)."""
+def path_metrics(scenario: Scenario, path: ArrayLike, *,
+                 cylinders: np.ndarray | None = None) -> dict[str, Any]:
+    """Metrics of one path (n, 3) as a JSON-friendly dict (see the module docstring).
+
+    ``cylinders``: the cylinder clearance of the path's samples
+    (``geometry.cylinder_clearance`` of ``geometry.sample_legs(scenario, path)``) when the
+    caller has it (the verification shares it with the cost: in large fields it is most
+    of the verification's time).
+    """
     p = np.asarray(path, dtype=float)
     if p.ndim != 2 or p.shape[1] != 3 or p.shape[0] < 2:
         raise ValueError(f"path must have shape (n >= 2, 3), got {p.shape}")
     samples, _ = geometry.sample_legs(scenario, p)
+    if cylinders is not None and cylinders.shape != samples.shape[:-1]:
+        raise ValueError(f"cylinders: expected the clearance of {samples.shape[0]} samples, "
+                         f"got shape {cylinders.shape}")
     times = geometry.sample_times(scenario, p) if scenario.moving_obstacles else None
-    clear = geometry.obstacle_clearance(scenario, samples, times)
+    clear = geometry.obstacle_clearance(scenario, samples, times, cylinders=cylinders)
     w = _arc_weights(samples)
     length = float(np.linalg.norm(np.diff(p, axis=0), axis=-1).sum())
     hit = geometry.first_collision(scenario, p)
@@ -95,7 +105,8 @@ def path_metrics(scenario: Scenario, path: ArrayLike) -> dict[str, Any]:
     }
     if scenario.moving_obstacles:
         out["time_aware"] = True
-        out["min_static_clearance"] = float(geometry.obstacle_clearance(scenario, samples).min())
+        out["min_static_clearance"] = float(geometry.obstacle_clearance(scenario, samples,
+                                                                         cylinders=cylinders).min())
     if scenario.radars:
         out["min_radar_clearance"] = float(geometry.radar_clearance(scenario, samples).min())
     return out

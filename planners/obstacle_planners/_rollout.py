@@ -29,7 +29,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from planners.cost import cost_dict
-from planners.geometry import first_collision
+from planners.geometry import cylinder_clearance, first_collision, sample_legs
 from planners.limits import MAX_ROLLOUT_STEPS
 from planners.metrics import path_metrics
 from planners.obstacle_planners._field import ObstacleField
@@ -159,8 +159,13 @@ def finish(scenario: Scenario, planner: str, path: FloatArray, reason: str, *, t
         status, why = "exact", ""
     else:
         status, why = "approximate", reason or "goal not reached"
-    metrics = dict(path_metrics(scenario, path))
-    cost = cost_dict(scenario, path)
+    # the samples' cylinder clearance once for the metrics and the cost (in fields of
+    # thousands of cylinders it was most of the verification, computed twice)
+    cyl = None
+    if scenario.obstacles and len(path) >= 2 and scenario.cost.dense:
+        cyl = cylinder_clearance(scenario, sample_legs(scenario, path)[0])
+    metrics = dict(path_metrics(scenario, path, cylinders=cyl))
+    cost = cost_dict(scenario, path, cylinders=cyl)
     return PlanResult(
         planner=planner, path=path, status=status, reason=why, cost=cost, metrics=metrics,
         history=np.zeros(0) if history is None else np.asarray(history, dtype=float),
