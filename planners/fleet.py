@@ -46,7 +46,7 @@ margin_m
 timing_tolerance_s
     2 s either way: a launch command through a lossy link and the difference between a
     flight and the reference (the emulator's line following, started at the reference's
-    departure, passed map1 crossings' waypoints 0.4-1.6 s late: ``bench fleet``'s offset).
+    departure, passed map1 crossings' waypoints 0.6 s early to 1.6 s late: ``bench fleet``'s offset).
 layer_spacing_m
     10 m: above ``min_separation_m + margin_m`` (8 m) with 2 m to spare for climb overshoot.
 delay_step_s, max_delay_s
