@@ -45,7 +45,8 @@ Collisions and violations
 
 Clock: the world's time is simulated seconds since the vehicle first armed (the
 ``MovingObstacle`` convention: time since the vehicle leaves the start); before that
-everything stands at time 0.
+everything stands at time 0. In a fleet emulator (``sitl.emulator.fleet``) every vehicle's
+world runs on the fleet's one clock instead, started when the first vehicle arms.
 """
 
 from __future__ import annotations
