@@ -21,7 +21,7 @@ from planners.scenario import VehicleLimits
 from sitl.controllers import make_controller
 from sitl.dynamics import ActuatorLimits
 from sitl.dynamics import step as dynamics_step
-from sitl.trajectory import TrajectoryParams
+from sitl.trajectory import TrajectoryParams, _corner_speeds
 
 FloatArray = NDArray[np.float64]
 
@@ -178,16 +178,12 @@ def corner_speed(u_in: FloatArray, u_out: FloatArray, cap: float, limits: Vehicl
     """Speed at the waypoint between legs ``u_in`` and ``u_out`` (unit (3,)), at most ``cap``.
 
     The corner rule of the time parameterisation (:func:`sitl.trajectory._corner_speeds`,
-    same formula, held equal by a test): the velocity jump ``v |u_out - u_in|``
+    called for the one corner): the velocity jump ``v |u_out - u_in|``
     smoothed over ``smoothing_s`` must stay within the acceleration and jerk limits.
     """
     a = guidance.accel_share * limits.max_accel_mps2
-    T = guidance.smoothing_s
-    chord = float(np.linalg.norm(u_out - u_in))
-    if chord <= 1e-12:
-        return cap
-    dv = min(T * (limits.max_accel_mps2 - a * chord / 2), T * (limits.max_jerk_mps3 * T - a * chord))
-    return min(cap, max(dv, 0.0) / chord)
+    return float(_corner_speeds(np.stack([u_in, u_out]), np.array([cap, cap]), a, guidance.smoothing_s,
+                                limits, True)[1])
 
 
 def leg_velocity(pos: FloatArray, origin: FloatArray, target: FloatArray, *, cap_mps: float, end_mps: float,
