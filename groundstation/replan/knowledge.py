@@ -260,4 +260,5 @@ class Knowledge:
         """Drop tracks not heard for ``max_age_s`` wall seconds (out of receiver range)."""
         for k in [k for k, tr in self.tracks.items() if wall_s - tr.wall_s > max_age_s]:
             del self.tracks[k]
+            self._history.pop(k, None)  # a target heard again later starts a new fit
             self._history.pop(k, None)
