@@ -302,7 +302,7 @@ class ReplanMonitor:
             await self.vehicle.mission.upload(items, verify=False)
             self.route = route_of(self.static, out.check.mission)
             self._recent[len(items)] = time.monotonic() + 5.0
-            first = self._first_clear_item(out.first_seq)
+            first = out.first_seq if out.escape else self._first_clear_item(out.first_seq)
             if first is None:
                 raise _NoClearLeg("no clear leg from where the vehicle is now to the new route")
             self._committing = True

@@ -121,6 +121,17 @@ class ReplanParams:
         longer (vehicle seconds): 2 s, ten reports at 5 Hz. A wait that only just
         clears is undone by the next report that moves the prediction (env4's flights
         replanned 2, 4, 6, 9, 12 s waits a second apart); 0 takes the shortest.
+    escape_window_s
+        Cornered by traffic (no wait, repair or planned route clears it), the vehicle
+        makes the short move that keeps the most separation over this many vehicle
+        seconds (:mod:`groundstation.replan.escape`) instead of holding where it is:
+        6 s, a 25 m move at cruise plus a second; holding is one of the moves, taken
+        when it is as good. 0: hold, as before.
+    escape_within_s
+        A conflict with traffic this near (vehicle seconds) skips the planner and
+        escapes at once: 4 s (the planner's 1.5 s budget is 6 s of flight at speed-up 4;
+        Env 4's collisions at a smaller margin growth followed holds 1.3-2.1 s before
+        the conflict, while the planner was tried).
     """
 
     horizon_s: float = 12.0
@@ -146,6 +157,8 @@ class ReplanParams:
     track_timeout_s: float = 5.0
     waits_s: tuple[float, ...] = (2.0, 4.0, 6.0, 9.0, 12.0)
     wait_slack_s: float = 2.0
+    escape_window_s: float = 6.0
+    escape_within_s: float = 4.0
 
     def __post_init__(self) -> None:
         for name in ("horizon_s", "traffic_radius_m", "lead_s", "expected_latency_s", "spacing_m",
@@ -155,7 +168,7 @@ class ReplanParams:
                 raise ValueError(f"{name} must be a positive number, got {v}")
         if self.act_s is not None and not (math.isfinite(self.act_s) and self.act_s > 0):
             raise ValueError(f"act_s must be a positive number or None, got {self.act_s}")
-        for name in ("margin_m", "margin_growth_mps", "wait_slack_s"):
+        for name in ("margin_m", "margin_growth_mps", "wait_slack_s", "escape_window_s", "escape_within_s"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0):
                 raise ValueError(f"{name} must be >= 0, got {v}")

@@ -197,6 +197,9 @@ class ReplanOutcome:
     how: str = ""  # "detour" (warm start, rejoining the route) | "goal"
     plan_s: float = 0.0  # wall seconds in the planner
     gate_s: float = 0.0  # wall seconds in check_mission + gate
+    #: an escape from traffic (groundstation.replan.escape): started at ``first_seq``
+    #: even where its first leg is not clear (it is the least bad move there is)
+    escape: bool = False
 
 
 def replan(static: Scenario, knowledge: Knowledge, *, now_sim: float, vehicle_pos: FloatArray,
@@ -263,6 +266,18 @@ def replan(static: Scenario, knowledge: Knowledge, *, now_sim: float, vehicle_po
             reasons.append(f"repair: {why}")
         if not cands:
             reasons.append("repair: no via point clears it")
+    escapes = None
+    if conflict is not None and conflict.what == "traffic" and params.escape_window_s > 0:
+        # cornered by traffic: the move that keeps farthest from it (groundstation.replan.escape),
+        # at once when the conflict is near, else after the planner
+        from groundstation.replan.escape import escape_candidates
+
+        t0 = time.perf_counter()
+        escapes = escape_candidates(static, knowledge, now_sim=now_sim, vehicle_pos=vehicle_pos, goal=goal,
+                                    params=params, window_s=params.escape_window_s)
+        t_plan += time.perf_counter() - t0
+        if conflict.tau_s <= params.escape_within_s:
+            return _escape(static, knowledge, escapes, lands, rng, reasons, t_plan, t_gate)
     # Tracks as moving spheres first (the planner sees them where they will be: short
     # detours), then as swept rows of cylinders (conservative; another draw of the planner)
     models = ("moving", "swept") if knowledge.tracks else ("swept",)
@@ -301,6 +316,27 @@ def replan(static: Scenario, knowledge: Knowledge, *, now_sim: float, vehicle_po
         else:
             continue
         break
+    if escapes is not None:
+        return _escape(static, knowledge, escapes, lands, rng, reasons, t_plan, t_gate)
+    return ReplanOutcome(ok=False, reason="; ".join(reasons) or "nothing to plan", plan_s=t_plan,
+                         gate_s=t_gate)
+
+
+def _escape(static: Scenario, knowledge: Knowledge, escapes: list, lands: bool, rng: np.random.Generator,
+            reasons: list[str], t_plan: float, t_gate: float) -> ReplanOutcome:
+    """The best escape that passes the gate; a hold when holding is as good."""
+    for e in escapes:
+        if e.path is None:
+            reasons.append(f"escape: holding keeps the most separation ({e.score_m:+.1f} m beyond the margin)")
+            break
+        t0 = time.perf_counter()
+        chk, why = _gate(static, knowledge, e.path, lands, rng)
+        t_gate += time.perf_counter() - t0
+        if chk is not None:
+            first = next(i for i, it in enumerate(chk.mission.items) if it.command == Cmd.NAV_WAYPOINT)
+            return ReplanOutcome(ok=True, reason="", path=e.path, check=chk, first_seq=first,
+                                 how=f"escape ({e.score_m:+.1f} m)", plan_s=t_plan, gate_s=t_gate, escape=True)
+        reasons.append(f"escape: {why}")
     return ReplanOutcome(ok=False, reason="; ".join(reasons) or "nothing to plan", plan_s=t_plan,
                          gate_s=t_gate)
 
