@@ -427,7 +427,8 @@ def _cylinder_hit_params(a: FloatArray, b: FloatArray, centers: FloatArray, radi
     broadcasting against ``(..., k)``: (hit (...), first hit parameter (...))."""
     d = b - a
     az, dz = a[..., None, 2], d[..., None, 2]
-    with np.errstate(divide="ignore", invalid="ignore"):
+    # a segment all but level (|dz| ~ 1e-300) overflows to +-inf here: the slab test's answer
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         t1 = (0.0 - az) / dz
         t2 = (heights - az) / dz
     flat = dz == 0

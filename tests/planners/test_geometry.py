@@ -179,6 +179,17 @@ def test_cylinder_check_agrees_with_brute_force(c):
         assert hit is not None and g.cylinder_clearance(s, hit[1]) <= 1e-6
 
 
+def test_an_all_but_level_segment_is_judged_without_an_overflow_warning():
+    import warnings
+
+    s = flat(obstacles=(CYL,))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # the slab test's 1/dz may overflow: no warning, the right answer
+        # |dz| = 1e-310: the cap's height / dz is beyond the largest float
+        assert not g.segments_clear(s, [40.0, 50.0, 0.0], [60.0, 50.0, 1e-310])
+        assert g.segments_clear(s, [40.0, 20.0, 0.0], [60.0, 20.0, 1e-310])
+
+
 def test_segments_clear_vectorized_matches_loop():
     s = peak_scenario()
     s = flat(kind="terrain", terrain=s.terrain, obstacles=(CYL,), bounds=s.bounds)
