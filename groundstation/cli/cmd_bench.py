@@ -7,6 +7,7 @@ into the CLI's: bad input exit 2, a goal not reached exit 1.
 
 from __future__ import annotations
 
+import math
 import sys
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -227,7 +228,8 @@ def bench_fleet_cmd(
 
     def show(name: str, n: int, i: int, row: dict[str, Any]) -> None:
         typer.echo(f"{name} n={n} run {i + 1}: {row['status']} in {row['plan_s']:.2f} s"
-                   + (f", flown: {row['completed']}/{row['flown']} completed, {row['separation_losses']} losses"
+                   + (f", flown: {row['completed']}/{row['flown']} completed, {row['separation_losses']} losses, "
+                      f"timing offset {_offset_text(row.get('time_offset_s'))}"
                       if "flown" in row else ""), err=True)
 
     with experiment_errors():
@@ -241,6 +243,11 @@ def bench_fleet_cmd(
         report = run_fleet_bench(settings, on_run=show)
     typer.echo(report.text(), err=is_stdout(json))
     write_results(json, report.to_dict())
+
+
+def _offset_text(v: Any) -> str:
+    """A run's largest timing offset (s, the largest |flown - planned| at a waypoint) for its progress line."""
+    return f"{v:.1f} s" if isinstance(v, (int, float)) and math.isfinite(v) else "n/a"
 
 
 # ----------------------------------------------------------------------------- bench replan

@@ -205,3 +205,15 @@ def test_terrain_table_marks_each_planner_against_the_best_by_wilcoxon():
     rows = {m: {p: {k: 1.0 for k in ("worst", "best", "mean", "std", "success_rate", "mean_time_s")} | r
                 for p, r in table.items()} for m in ("map1",)}
     assert "vs best" in format_table(rows, list(table))
+
+
+def test_bench_fleet_progress_line_shows_the_runs_timing_offset():
+    """Each flown run's progress line carries the table's offset column (the largest
+    difference between when a vehicle passed a waypoint and when the plan said)."""
+    code, out = invoke(["bench", "fleet", "--vehicles", "2", "--scenarios", "env3", "--runs", "1"])
+    assert code == 0, out
+    line = next(ln for ln in out.splitlines() if ln.startswith("env3 n=2 run 1:"))
+    assert "flown: 2/2 completed" in line
+    offset = float(line.split("timing offset ")[1].split(" s")[0])
+    table = next(ln for ln in out.splitlines() if ln.startswith("env3 ") and "n=" not in ln)
+    assert table.rstrip().endswith(f"{offset:.1f} s")  # the same figure as the table's column
