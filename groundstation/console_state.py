@@ -40,7 +40,7 @@ from typing import Any
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
-from missions.mavlink import LANDED_STATES, e7_to_deg, mode_name
+from missions.mavlink import LANDED_STATES, e7_to_deg, is_crash_text, mode_name
 from planners.scenario import Scenario
 
 #: GPS_FIX_TYPE as an operator reads it.
@@ -146,6 +146,7 @@ class FlightRecord:
     in_air_s: float
     energy_wh: float
     used_pct: float
+    crash: str = ""  # the vehicle's crash report of this flight (missions.mavlink.is_crash_text), if any
 
 
 @dataclass
@@ -181,6 +182,7 @@ class _Raw:
     texts: deque[tuple[int, str]] = field(default_factory=lambda: deque(maxlen=50))
     failsafe_text: str = ""
     fence_text: str = ""
+    crash_text: str = ""  # a crash reported since the last arming
     home_geo: tuple[float, float, float] | None = None
     energy_hj: float = math.nan  # BATTERY_STATUS energy_consumed (hJ) since the vehicle's power-on
     consumed_mah: float = math.nan  # BATTERY_STATUS current_consumed (mAh)
@@ -293,6 +295,7 @@ class ConsoleState:
             r.at_arm = r.pre_arm if any(math.isfinite(v) for v in r.pre_arm) else now_batt
             r.at_arm_air = self._in_air_s()
             r.post_flight = False
+            r.crash_text = ""
         elif r.armed and not armed:
             r.post_flight = True
             armed_s = between - r.armed_boot_s if math.isfinite(r.armed_boot_s) else self.flight_time_s()
@@ -366,7 +369,7 @@ class ConsoleState:
     def _flight_record(self, *, armed_s: float) -> FlightRecord:
         wh, pct = self.energy_used()
         return FlightRecord(armed_s=armed_s, in_air_s=self._in_air_s() - self.raw.at_arm_air,
-                            energy_wh=wh, used_pct=pct)
+                            energy_wh=wh, used_pct=pct, crash=self.raw.crash_text)
 
     def _in_air_s(self) -> float:
         r = self.raw
@@ -397,6 +400,8 @@ class ConsoleState:
         r.last_text = text
         r.texts.append((int(m.severity), text))
         low = text.lower()
+        if is_crash_text(int(m.severity), text):
+            r.crash_text = text
         if m.severity <= mavlink.MAV_SEVERITY_CRITICAL:
             if "fence" in low:
                 r.fence_text = text

@@ -56,6 +56,13 @@ LANDED_STATES = {
 }
 
 
+def is_crash_text(severity: int, text: str) -> bool:
+    """A vehicle's word that it crashed: a STATUSTEXT of severity CRITICAL or worse that
+    starts with "Crash" (ArduCopter's crash check sends "Crash: Disarming" at EMERGENCY,
+    and our emulator the same on terrain contact)."""
+    return severity <= mavlink.MAV_SEVERITY_CRITICAL and text.strip().lower().startswith("crash")
+
+
 # -- scales ----------------------------------------------------------------------------
 def deg_to_e7(deg: float) -> int:
     """Degrees as the degE7 integer of MISSION_ITEM_INT, GLOBAL_POSITION_INT, HOME_POSITION."""

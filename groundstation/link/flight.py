@@ -27,7 +27,7 @@ StatusCallback = Callable[[VehicleStatus], None]
 class FlightReport:
     """How a flight ended."""
 
-    outcome: str  # "landed" | "stopped" | "timeout"
+    outcome: str  # "landed" | "crashed" | "stopped" | "timeout"
     message: str
     upload: UploadReport | None  # None: the mission was aboard already (fly(upload=False))
     duration_s: float
@@ -63,6 +63,9 @@ async def fly(vehicle: Vehicle, items: Sequence[MissionItem], *, verify: bool = 
               before_arm: Callable[[], Awaitable[None]] | None = None,
               mission_total: Callable[[], int] | None = None) -> FlightReport:
     """Upload ``items``, arm, start the mission and wait until the vehicle has landed.
+
+    A vehicle that reports a crash (:func:`missions.mavlink.is_crash_text`)
+    and disarms ends the flight with outcome ``crashed``, never ``landed``.
 
     Parameters
     ----------
@@ -154,6 +157,14 @@ async def fly(vehicle: Vehicle, items: Sequence[MissionItem], *, verify: bool = 
                     f"{s.mission.total} items, {total} were uploaded (it restarted, or another "
                     f"ground station replaced the mission); it is {'armed' if s.armed else 'disarmed'}, "
                     f"{s.landed.replace('_', ' ')}, mode {s.mode or '?'}")
+            if fresh and not s.armed and s.crash_t > t_armed:
+                where = (f" at {s.position.lat_deg:.6f},{s.position.lon_deg:.6f}, "
+                         f"{s.position.rel_alt_m:.1f} m" if s.position else "")
+                return FlightReport(outcome="crashed", upload=upload_report, max_item=max_item,
+                                    duration_s=time.monotonic() - t0,
+                                    message=f"crashed and disarmed{where} after {time.monotonic() - t0:.1f} s, "
+                                            f"mission item {max_item + 1}/{total} (vehicle: "
+                                            f"{s.crash_text!r}); check the vehicle before flying again")
             if (fresh and airborne and not s.armed and s.landed in ("on_ground", "unknown")
                     and not await _restarted(vehicle, reboots)):
                 return FlightReport(outcome="landed", upload=upload_report, max_item=max_item,

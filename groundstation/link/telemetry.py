@@ -20,7 +20,7 @@ from typing import Any
 from pymavlink.dialects.v20 import common as mavlink
 
 from groundstation.link.connection import Connection
-from missions.mavlink import LANDED_STATES, e7_to_deg, mode_name
+from missions.mavlink import LANDED_STATES, e7_to_deg, is_crash_text, mode_name
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -72,6 +72,9 @@ class VehicleStatus:
     boot_ms: int = -1
     #: times the vehicle's boot clock jumped back (it restarted) since tracking began
     reboots: int = 0
+    #: monotonic time of the latest crash report (:func:`is_crash_text`), -1 before any
+    crash_t: float = -1.0
+    crash_text: str = ""
 
 
 def to_position(m: Any) -> Position:
@@ -202,7 +205,10 @@ class Telemetry:
         elif t == "EXTENDED_SYS_STATE":
             s = replace(s, landed=LANDED_STATES.get(m.landed_state, "unknown"))
         elif t == "STATUSTEXT":
-            s = replace(s, last_text=_text(m))
+            text = _text(m)
+            s = replace(s, last_text=text)
+            if is_crash_text(int(m.severity), text):
+                s = replace(s, crash_t=time.monotonic(), crash_text=text)
         else:
             return
         self._publish(replace(s, t=time.monotonic(), link_ok=self.conn.link_ok))

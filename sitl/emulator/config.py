@@ -33,6 +33,10 @@ class EmulatorConfig:
     rtl_alt_m            return altitude above home (PX4 RTL_RETURN_ALT = 60 m; 30 m here)
     disarm_preflight_s   armed on the ground without taking off this long -> disarm
                          (PX4 COM_DISARM_PRFLT = 10 s), simulated seconds
+    crash_disarm_s       in contact with the terrain while flying (away from the launch point,
+                         not landing) this long -> a crash: STATUSTEXT EMERGENCY
+                         "Crash: Disarming" and disarm, as ArduCopter's crash check does after
+                         its 2 s trigger (CRASH_CHECK_TRIGGER_SEC); simulated seconds
     item_timeout_s       re-request a missing mission item after this long (mission protocol: 250 ms)
     item_retries         re-requests of one item before the upload is cancelled (protocol: 5)
     max_items            capacity of each mission store; larger uploads get MAV_MISSION_NO_SPACE
@@ -65,6 +69,7 @@ class EmulatorConfig:
     takeoff_alt_m: float = 10.0
     rtl_alt_m: float = 30.0
     disarm_preflight_s: float = 10.0
+    crash_disarm_s: float = 2.0
     item_timeout_s: float = 0.25
     item_retries: int = 5
     max_items: int = 10000
@@ -87,7 +92,7 @@ class EmulatorConfig:
             if not 0.0 <= p < 1.0:
                 raise ValueError(f"{name} must be a probability in [0, 1)")
         for name in ("speedup", "gcs_timeout_s", "takeoff_alt_m", "rtl_alt_m",
-                     "disarm_preflight_s", "item_timeout_s", "tick_hz"):
+                     "disarm_preflight_s", "crash_disarm_s", "item_timeout_s", "tick_hz"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0):
                 raise ValueError(f"{name} must be a positive finite number")

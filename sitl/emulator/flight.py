@@ -93,6 +93,9 @@ class Vehicle:
         self.speed_mps = self.limits.cruise_speed_mps
         self.events: list[VehicleEvent] = []
         self._armed_on_ground_s = 0.0
+        self._contact_s = 0.0  # in terrain contact while flying for this long (the crash check)
+        #: the crash check disarmed the vehicle (terrain contact in flight); cleared on arming
+        self.crashed = False
         self._hold = self.launch.copy()  # where HOLD (and LAND) keeps the vehicle
         self._takeoff_target = self.launch.copy()
         self._rtl_phase = "climb"
@@ -198,6 +201,8 @@ class Vehicle:
                 return mav.MAV_RESULT_DENIED
             self.armed = True
             self._armed_on_ground_s = 0.0
+            self._contact_s = 0.0
+            self.crashed = False
             self._hold = self.pos.copy()
             self.model.reset()
             self._say("armed")
@@ -295,6 +300,19 @@ class Vehicle:
             self.heading_rad = math.atan2(self.vel[0], self.vel[1]) % (2 * math.pi)
         self._after_step(dt)
         self._check_fence()
+        self._check_crash(dt)
+
+    def _check_crash(self, dt: float) -> None:
+        """ArduCopter's crash check, on terrain contact: in contact for ``crash_disarm_s``
+        without a break, the vehicle says so and disarms (it does not slide on along the
+        ground, armed, until a timeout)."""
+        if not self.terrain_contact:
+            self._contact_s = 0.0
+            return
+        self._contact_s += dt
+        if self._contact_s >= self.config.crash_disarm_s:
+            self.crashed = True
+            self._disarm("Crash: Disarming", mav.MAV_SEVERITY_EMERGENCY)
 
     def _follow_leg(self, dt: float) -> FloatArray:
         """The line-following command of the current leg (:func:`leg_velocity`)."""
@@ -578,12 +596,12 @@ class Vehicle:
             self._mission_state = mav.MISSION_STATE_PAUSED
         self._say(f"mode {mode.value}")
 
-    def _disarm(self, text: str) -> None:
+    def _disarm(self, text: str, severity: int = mav.MAV_SEVERITY_INFO) -> None:
         if not self.armed:
             return
         self.armed = False
         self.landing = False
-        self._say(text)
+        self._say(text, severity)
         if self.mode is not FlightMode.MISSION:
             self._set_mode(FlightMode.HOLD)
 

@@ -282,3 +282,29 @@ def test_tracking_error_is_the_distance_from_the_mission_polyline():
     s = st.snapshot(now=0.2)
     assert s.tracking_error_m == pytest.approx(float(polyline_distance([s.local], ref)[0]))
     assert 2.0 < s.tracking_error_m < 4.5  # 4 m north of the first leg, which runs 18 deg north of east
+
+
+def test_a_crash_report_marks_the_flight_as_crashed_and_the_next_arming_clears_it():
+    from groundstation.tui.formatting import flown_text
+
+    sc = opening.load_scenario("env3")
+    st = ConsoleState(sc)
+    p = np.array([10.0, 10.0, 5.0])
+    for k, armed in ((1, False), (2, True), (3, True)):
+        st.feed(position(sc, p, k * 1000), now=float(k))
+        st.feed(heartbeat(armed=armed), now=float(k))
+    st.feed(text("collision at E10 N10 U5", mavlink.MAV_SEVERITY_CRITICAL), now=3.2)  # not a crash report
+    st.feed(text("Crash: Disarming", mavlink.MAV_SEVERITY_EMERGENCY), now=3.5)
+    st.feed(heartbeat(armed=False), now=4.0)
+    lf = st.snapshot(now=4.1).last_flight
+    assert lf is not None and lf.crash == "Crash: Disarming"
+    assert flown_text(lf).startswith("CRASHED (vehicle: Crash: Disarming)")
+    st.feed(heartbeat(armed=True), now=5.0)
+    st.feed(heartbeat(armed=False), now=6.0)
+    lf = st.snapshot(now=6.1).last_flight
+    assert lf is not None and lf.crash == "" and not flown_text(lf).startswith("CRASHED")
+    # an INFO text that starts with "crash" is not a crash report
+    st.feed(heartbeat(armed=True), now=7.0)
+    st.feed(text("crash check enabled"), now=7.5)
+    st.feed(heartbeat(armed=False), now=8.0)
+    assert st.snapshot(now=8.1).last_flight.crash == ""

@@ -393,3 +393,34 @@ async def test_fly_a_whole_mission_on_ardupilot():
         assert not emu.status().armed and emu.status().mission_count == 4
         lat, _, _ = emu.vehicle.geodetic()
         assert lat == pytest.approx(h.lat + 0.0002, abs=2e-5)  # it went to the waypoint
+
+
+async def test_fly_into_a_mountainside_ends_crashed_not_landed():
+    """The emulator's crash check disarms on terrain contact; ``fly`` says crashed."""
+    from dataclasses import replace
+
+    from missions.convert import path_to_mission
+    from missions.scenarios import load_scenario
+    from sitl.emulator.config import config_for_scenario
+
+    map1 = load_scenario("map1")
+    ground = float(map1.terrain_height(100.0, 300.0))
+    sc = replace(map1, start=(100.0, 300.0, ground + 10.0))
+    into = np.array([[100.0, 300.0, ground + 10.0], [450.0, 300.0, ground + 40.0]])  # the mountain is 650 m
+    items = path_to_mission(sc, into).items
+    cfg = replace(config_for_scenario(sc, launch_xy=(100.0, 300.0)), speedup=10.0)
+    emu = emulator.Emulator(cfg, ["udpin:127.0.0.1:0"], scenario=sc)
+    await emu.start()
+    try:
+        v = await Vehicle.connect(f"udpout:127.0.0.1:{emu.addresses[0][1]}", timeout_s=5,
+                                  mission_timeouts=MissionTimeouts())
+        try:
+            rep = await fly(v, items, timeout_s=120)
+        finally:
+            await v.close()
+        assert rep.outcome == "crashed", rep.message
+        assert "Crash: Disarming" in rep.message and "check the vehicle" in rep.message
+        assert emu.world is not None and emu.world.collisions == 1
+        assert not emu.status().armed
+    finally:
+        await emu.stop()

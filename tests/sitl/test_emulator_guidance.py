@@ -154,6 +154,36 @@ def test_a_leg_into_a_mountainside_is_a_collision_and_takeoff_and_landing_are_no
     assert emu.world is not None and emu.world.collisions == 0
 
 
+def test_a_vehicle_held_against_a_mountainside_disarms_as_a_crash_after_the_crash_check_time(map1):
+    # ArduCopter's crash check: 2 s of terrain contact in flight -> "Crash: Disarming" (EMERGENCY)
+    from pymavlink.dialects.v20 import common as mav
+
+    cfg = config_for_scenario(map1, launch_xy=(100.0, 300.0))
+    ground = float(map1.terrain_height(100.0, 300.0))
+    sc = replace(map1, start=(100.0, 300.0, ground + 10.0))
+    into = np.array([[100.0, 300.0, ground + 10.0], [450.0, 300.0, ground + 40.0]])
+    emu, *_ = _fly(sc, into, config=cfg, until=lambda v: v.terrain_contact)
+    v, t_contact, texts = emu.vehicle, emu.vehicle.t, []
+    while v.armed and v.t < t_contact + 10.0:
+        emu.step_sim(SIM_STEP_S)
+        texts += [(ev.severity, ev.text) for ev in v.events if ev.kind == "text"]
+        v.events.clear()
+    assert not v.armed and v.crashed
+    assert v.t - t_contact == pytest.approx(cfg.crash_disarm_s, abs=0.1)  # contact held throughout
+    assert (mav.MAV_SEVERITY_EMERGENCY, "Crash: Disarming") in texts
+    assert emu.world is not None and emu.world.collisions == 1  # one contact, one collision
+    assert v.arm() == 0 and not v.crashed  # re-armed on the ground, the flag is cleared
+
+
+def test_a_landing_is_not_a_crash(map1):
+    cfg = config_for_scenario(map1, launch_xy=(100.0, 300.0))
+    ground = float(map1.terrain_height(100.0, 300.0))
+    sc = replace(map1, start=(100.0, 300.0, ground + 10.0))
+    over = np.array([[100.0, 300.0, ground + 10.0], [100.0, 150.0, ground + 20.0]])
+    emu, *_ = _fly(sc, over, config=cfg)
+    assert not emu.vehicle.armed and not emu.vehicle.crashed
+
+
 def test_a_vehicle_on_the_ground_at_its_launch_point_is_not_in_terrain_contact():
     v = Vehicle(EmulatorConfig(), MissionServer())
     assert v.arm() == 0

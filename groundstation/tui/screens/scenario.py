@@ -1081,7 +1081,9 @@ class ScenarioScreen(Screen):
         text = fm.flown_text(flight, self.flight_estimate)
         self.query_one("#mission-info", Static).update(text)
         if not again:
-            self.app.notify(text, title="landed", timeout=10)
+            crashed = bool(getattr(flight, "crash", ""))
+            self.app.notify(text, title="crashed" if crashed else "landed", timeout=10,
+                            severity="error" if crashed else "information")
 
     def _show_alarms(self, alarms: Any) -> None:
         """The alarm bar; a new alarm also rings the bell and leaves a notice."""
