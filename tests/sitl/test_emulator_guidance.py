@@ -138,30 +138,36 @@ def test_terrain_contact_in_flight_is_a_collision_once_per_contact(map1):
     assert w.collisions == 2
 
 
-def test_a_leg_into_a_mountainside_is_a_collision_and_takeoff_and_landing_are_not(map1):
-    # 10 m over the launch point to 40 m over it, 350 m east: the mountain there is 650 m high
+def _mountain_launch(map1):
+    """A launch on map1's valley floor at (100, 300): (config, scenario, a leg into the
+    mountain 350 m east (650 m high there) from 10 m to 40 m over the launch point, a leg
+    over the valley floor)."""
     cfg = config_for_scenario(map1, launch_xy=(100.0, 300.0))
     ground = float(map1.terrain_height(100.0, 300.0))
     sc = replace(map1, start=(100.0, 300.0, ground + 10.0))
     into = np.array([[100.0, 300.0, ground + 10.0], [450.0, 300.0, ground + 40.0]])
+    over = np.array([[100.0, 300.0, ground + 10.0], [100.0, 150.0, ground + 20.0]])
+    return cfg, sc, into, over
+
+
+def test_a_leg_into_a_mountainside_is_a_collision_and_takeoff_and_landing_are_not(map1):
+    cfg, sc, into, over = _mountain_launch(map1)
     emu, *_ = _fly(sc, into, config=cfg, until=lambda v: v.terrain_contact)
     emu.step_sim(SIM_STEP_S)
     assert emu.world is not None and emu.world.collisions == 1
     assert {i.what for i in emu.world.incidents if i.kind == "collision"} == {"terrain"}
-    # the same launch, over the valley floor instead: takeoff and landing touch the ground, no collision
-    over = np.array([[100.0, 300.0, ground + 10.0], [100.0, 150.0, ground + 20.0]])
+    # the same launch, over the valley floor instead: takeoff and landing touch the ground,
+    # no collision, and the landing's disarm is not a crash
     emu, *_ = _fly(sc, over, config=cfg)
     assert emu.world is not None and emu.world.collisions == 0
+    assert not emu.vehicle.armed and not emu.vehicle.crashed
 
 
 def test_a_vehicle_held_against_a_mountainside_disarms_as_a_crash_after_the_crash_check_time(map1):
     # ArduCopter's crash check: 2 s of terrain contact in flight -> "Crash: Disarming" (EMERGENCY)
     from pymavlink.dialects.v20 import common as mav
 
-    cfg = config_for_scenario(map1, launch_xy=(100.0, 300.0))
-    ground = float(map1.terrain_height(100.0, 300.0))
-    sc = replace(map1, start=(100.0, 300.0, ground + 10.0))
-    into = np.array([[100.0, 300.0, ground + 10.0], [450.0, 300.0, ground + 40.0]])
+    cfg, sc, into, _ = _mountain_launch(map1)
     emu, *_ = _fly(sc, into, config=cfg, until=lambda v: v.terrain_contact)
     v, t_contact, texts = emu.vehicle, emu.vehicle.t, []
     while v.armed and v.t < t_contact + 10.0:
@@ -173,15 +179,6 @@ def test_a_vehicle_held_against_a_mountainside_disarms_as_a_crash_after_the_cras
     assert (mav.MAV_SEVERITY_EMERGENCY, "Crash: Disarming") in texts
     assert emu.world is not None and emu.world.collisions == 1  # one contact, one collision
     assert v.arm() == 0 and not v.crashed  # re-armed on the ground, the flag is cleared
-
-
-def test_a_landing_is_not_a_crash(map1):
-    cfg = config_for_scenario(map1, launch_xy=(100.0, 300.0))
-    ground = float(map1.terrain_height(100.0, 300.0))
-    sc = replace(map1, start=(100.0, 300.0, ground + 10.0))
-    over = np.array([[100.0, 300.0, ground + 10.0], [100.0, 150.0, ground + 20.0]])
-    emu, *_ = _fly(sc, over, config=cfg)
-    assert not emu.vehicle.armed and not emu.vehicle.crashed
 
 
 def test_a_vehicle_on_the_ground_at_its_launch_point_is_not_in_terrain_contact():
