@@ -35,6 +35,12 @@ class FlightReport:
     safe_mode: str = ""
 
 
+def _where(s: VehicleStatus) -> str:
+    """`` at lat,lon, alt m`` of the latest position for a message, or nothing."""
+    p = s.position
+    return f" at {p.lat_deg:.6f},{p.lon_deg:.6f}, {p.rel_alt_m:.1f} m" if p is not None else ""
+
+
 def format_status(s: VehicleStatus, total: int) -> str:
     """One line: mission item, position, altitude, speed, battery, mode (pure, for tests)."""
     parts = [f"item {s.mission.current + 1 if total else 0}/{total}"]
@@ -158,11 +164,9 @@ async def fly(vehicle: Vehicle, items: Sequence[MissionItem], *, verify: bool = 
                     f"ground station replaced the mission); it is {'armed' if s.armed else 'disarmed'}, "
                     f"{s.landed.replace('_', ' ')}, mode {s.mode or '?'}")
             if fresh and not s.armed and s.crash_t > t_armed:
-                where = (f" at {s.position.lat_deg:.6f},{s.position.lon_deg:.6f}, "
-                         f"{s.position.rel_alt_m:.1f} m" if s.position else "")
                 return FlightReport(outcome="crashed", upload=upload_report, max_item=max_item,
                                     duration_s=time.monotonic() - t0,
-                                    message=f"crashed and disarmed{where} after {time.monotonic() - t0:.1f} s, "
+                                    message=f"crashed and disarmed{_where(s)} after {time.monotonic() - t0:.1f} s, "
                                             f"mission item {max_item + 1}/{total} (vehicle: "
                                             f"{s.crash_text!r}); check the vehicle before flying again")
             if (fresh and airborne and not s.armed and s.landed in ("on_ground", "unknown")
@@ -190,11 +194,9 @@ async def fly(vehicle: Vehicle, items: Sequence[MissionItem], *, verify: bool = 
             tick.cancel()
             if lost in done:
                 s = vehicle.telemetry.status
-                where = (f" at {s.position.lat_deg:.6f},{s.position.lon_deg:.6f}, "
-                         f"{s.position.rel_alt_m:.1f} m" if s.position else "")
                 raise LinkLostError(
                     f"link to vehicle {vehicle.system_id} lost mid-flight (no message for "
-                    f"{vehicle.conn.config.link_timeout_s:g} s){where}, mission item "
+                    f"{vehicle.conn.config.link_timeout_s:g} s){_where(s)}, mission item "
                     f"{s.mission.current + 1}/{total}; the vehicle's own failsafe applies "
                     "(usually RTL)")
             if stopper is not None and stopper in done:

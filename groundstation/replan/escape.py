@@ -31,7 +31,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from groundstation.replan.knowledge import Knowledge
-from groundstation.replan.predict import ReplanParams
+from groundstation.replan.predict import ReplanParams, track_reach, zone_depth
 from planners.scenario import Scenario
 
 FloatArray = NDArray[np.float64]
@@ -92,7 +92,7 @@ def separation_score(points: FloatArray, t: FloatArray, now_sim: float, knowledg
     at = now_sim + t
     for tr in knowledge.tracks.values():
         pred = tr.predict(at)  # (n, 3)
-        reach = params.traffic_radius_m + params.margin_m + params.margin_growth_mps * np.maximum(at - tr.sim_s, 0.0)
+        reach = track_reach(tr, at, params)
         sep = np.linalg.norm(points - pred[None], axis=2) - reach[None]
         worst = np.minimum(worst, sep.min(axis=1))
     return worst
@@ -121,16 +121,9 @@ def escape_candidates(static: Scenario, knowledge: Knowledge, *, now_sim: float,
     hold_score = float(score[-1])
     score = score[:-1]
     # known zones: the move may not go deeper into a zone's margin than the vehicle is
-    m = params.margin_m
     for kz in knowledge.zones.values():
-        z = kz.zone
-        def depth(p: FloatArray, z: object = z) -> FloatArray:
-            if z.kind == "cylinder":  # type: ignore[attr-defined]
-                dh = np.hypot(p[..., 0] - z.center[0], p[..., 1] - z.center[1])  # type: ignore[attr-defined]
-                return np.maximum(dh - (z.radius + m), p[..., 2] - (z.height + m))  # type: ignore[attr-defined]
-            return np.linalg.norm(p - np.asarray(z.center), axis=-1) - (z.radius + m)  # type: ignore[attr-defined]
-        d0 = float(depth(pos))
-        score = np.where(depth(pts).min(axis=1) < min(d0, 0.0) - 0.5, -np.inf, score)
+        d0 = float(zone_depth(kz.zone, pos, params.margin_m))
+        score = np.where(zone_depth(kz.zone, pts, params.margin_m).min(axis=1) < min(d0, 0.0) - 0.5, -np.inf, score)
     length = np.linalg.norm(ends - pos, axis=1) + np.linalg.norm(goal[None] - ends, axis=1)
     order = np.lexsort((length, -np.round(score / 0.5)))
     sc = gate_scenario(static, knowledge)

@@ -25,8 +25,8 @@ from dataclasses import dataclass, replace
 import numpy as np
 from numpy.typing import NDArray
 
-from groundstation.replan.knowledge import Knowledge
-from planners.scenario import VehicleLimits
+from groundstation.replan.knowledge import Knowledge, Track
+from planners.scenario import TimedZone, VehicleLimits
 
 FloatArray = NDArray[np.float64]
 #: An escaping candidate may come this much closer than where it starts (the flown
@@ -237,6 +237,22 @@ def timed_samples(route: FloatArray, limits: VehicleLimits, *, spacing_m: float,
     return pts[keep], tau[keep]
 
 
+def zone_depth(zone: TimedZone, points: FloatArray, margin_m: float) -> FloatArray:
+    """Signed distance (m) of ``points`` (..., 3) outside ``zone`` grown by ``margin_m``
+    (< 0 inside): a cylinder's side or top, a radar's sphere."""
+    if zone.kind == "cylinder":
+        dh = np.hypot(points[..., 0] - zone.center[0], points[..., 1] - zone.center[1])
+        return np.maximum(dh - (zone.radius + margin_m), points[..., 2] - (zone.height + margin_m))
+    return np.linalg.norm(points - np.asarray(zone.center), axis=-1) - (zone.radius + margin_m)
+
+
+def track_reach(track: Track, at: FloatArray, params: ReplanParams) -> FloatArray:
+    """How near (m) the vehicle may come to ``track``'s predicted position at vehicle
+    times ``at``: assumed size + margin + growth with the prediction's age."""
+    return (params.traffic_radius_m + params.margin_m
+            + params.margin_growth_mps * np.maximum(at - track.sim_s, 0.0))
+
+
 def first_conflict(points: FloatArray, tau: FloatArray, now_sim: float, knowledge: Knowledge,
                    params: ReplanParams, *, escaping: bool = False,
                    escaping_zones: bool = False) -> Conflict | None:
@@ -256,11 +272,7 @@ def first_conflict(points: FloatArray, tau: FloatArray, now_sim: float, knowledg
     first = int(np.argmin(tau))
     for kz in knowledge.zones.values():
         z = kz.zone
-        if z.kind == "cylinder":
-            dh = np.hypot(points[:, 0] - z.center[0], points[:, 1] - z.center[1])
-            depth = np.maximum(dh - (z.radius + m), points[:, 2] - (z.height + m))
-        else:
-            depth = np.linalg.norm(points - np.asarray(z.center), axis=1) - (z.radius + m)
+        depth = zone_depth(z, points, m)
         bad = depth < 0
         if (escaping or escaping_zones) and bad[first]:
             bad &= depth < depth[first] - ESCAPE_TOLERANCE_M
@@ -276,7 +288,7 @@ def first_conflict(points: FloatArray, tau: FloatArray, now_sim: float, knowledg
     for tr in knowledge.tracks.values() if len(tau) else ():
         at = now_sim + tau
         pred = tr.predict(at)
-        reach = params.traffic_radius_m + m + params.margin_growth_mps * np.maximum(at - tr.sim_s, 0.0)
+        reach = track_reach(tr, at, params)
         sep = np.linalg.norm(points - pred, axis=1)
         bad = sep < reach
         if escaping and bad[first]:

@@ -795,7 +795,7 @@ def flown_text(flight: Any, est: Any = None) -> str:
 
     text = (f"flown {fmt_duration(flight.armed_s)} armed, {_f(flight.energy_wh, '.2f', ' Wh')} "
             f"({_f(flight.used_pct, '.0f', '%')} battery)")
-    if getattr(flight, "crash", ""):
+    if flight.crash:
         text = f"CRASHED (vehicle: {flight.crash}); check the vehicle before flying again; " + text
     if est is not None and math.isfinite(est.time_s):
         rt = est.time_s / flight.armed_s if flight.armed_s > 0 else math.nan

@@ -1081,7 +1081,7 @@ class ScenarioScreen(Screen):
         text = fm.flown_text(flight, self.flight_estimate)
         self.query_one("#mission-info", Static).update(text)
         if not again:
-            crashed = bool(getattr(flight, "crash", ""))
+            crashed = bool(flight.crash)
             self.app.notify(text, title="crashed" if crashed else "landed", timeout=10,
                             severity="error" if crashed else "information")
 
