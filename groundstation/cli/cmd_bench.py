@@ -261,6 +261,8 @@ def bench_replan_cmd(
     horizon: Annotated[float, typer.Option("--horizon", min=0.1, help="seconds ahead traffic conflicts are "
                                            "acted on")] = 12.0,
     margin: Annotated[float, typer.Option("--margin", min=0.0, help="metres kept from known zones and traffic")] = 3.0,
+    traffic_margin: Annotated[str, typer.Option("--traffic-margin", help="shape of a track's grown margin: "
+                                                "cylinder (horizontal and vertical apart) | sphere")] = "cylinder",
     replan: Annotated[bool, typer.Option("--replan/--no-replan", help="fly with replanning (--no-replan: the "
                                          "baseline row only, e.g. at another speed-up)")] = True,
     executor: Annotated[str, typer.Option("--executor", help="serial | local (flights at once: --workers)")] = "serial",
@@ -285,7 +287,7 @@ def bench_replan_cmd(
     with experiment_errors():
         settings = ReplanBenchSettings(scenarios=names(scenarios, "--scenarios"), trials=trials, seed=seed,
                                        speedup=speedup, baseline=baseline, replanning=replan, horizon_s=horizon,
-                                       margin_m=margin)
+                                       margin_m=margin, traffic_margin=traffic_margin)
         check_bench_outputs(None, json)
         report = run_replan_bench(settings, on_trial=show, executor=executor, workers=workers, runs_file=runs_file,
                                   resume=resume)

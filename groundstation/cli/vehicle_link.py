@@ -345,6 +345,9 @@ def fly_cmd(
                                            help="--replan: seconds ahead traffic conflicts are acted on")] = 12.0,
     margin: Annotated[float, typer.Option("--margin", min=0.0, max=1e4,
                                           help="--replan: metres kept from known zones and traffic")] = 3.0,
+    traffic_margin: Annotated[str, typer.Option(
+        "--traffic-margin", help="--replan: shape of a track's grown margin: cylinder (horizontal and "
+        "vertical apart) | sphere")] = "cylinder",
 ) -> None:
     """Upload, arm, start and follow a mission until landed, through the pre-flight gate.
     A fleet plan: every vehicle, each started at its launch time (divided by --speedup)."""
@@ -361,14 +364,14 @@ def fly_cmd(
                                                "end": end, "frame": frame, "speed": speed},
          limits=_limits(launch_tolerance, endurance), speedup=speedup, safe=safe, timeout=timeout,
          max_flight=max_flight, json=json, rerun=rerun, rerun_spawn=rerun_spawn, upload=True,
-         replan=_replan_params(horizon, margin) if replan else None)
+         replan=_replan_params(horizon, margin, traffic_margin) if replan else None)
 
 
-def _replan_params(horizon: float, margin: float) -> Any:
+def _replan_params(horizon: float, margin: float, traffic_margin: str = "cylinder") -> Any:
     from groundstation.replan.predict import ReplanParams
 
     try:
-        return ReplanParams(horizon_s=horizon, margin_m=margin)
+        return ReplanParams(horizon_s=horizon, margin_m=margin, traffic_margin=traffic_margin)
     except ValueError as e:
         raise UserError(str(e)) from None
 

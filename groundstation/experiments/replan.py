@@ -53,6 +53,7 @@ class ReplanBenchSettings:
     replanning: bool = True
     horizon_s: float = 12.0
     margin_m: float = 3.0
+    traffic_margin: str = "cylinder"  # ReplanParams.traffic_margin
 
     def meta(self) -> dict[str, Any]:
         """What a runs journal must match to be resumed (not ``trials``: more extend it)."""
@@ -67,6 +68,11 @@ class ReplanBenchSettings:
             raise ExperimentInputError("--no-replan with --no-baseline leaves nothing to fly")
         if not (math.isfinite(self.speedup) and 0 < self.speedup <= 50):
             raise ExperimentInputError("--speedup must be in (0, 50]")
+        from groundstation.replan.predict import TRAFFIC_MARGINS
+
+        if self.traffic_margin not in TRAFFIC_MARGINS:
+            raise ExperimentInputError(f"--traffic-margin: expected {' or '.join(TRAFFIC_MARGINS)}, "
+                                       f"got {self.traffic_margin!r}")
 
 
 def trial_scenario(sc: Scenario, rng: np.random.Generator) -> Scenario:
@@ -97,7 +103,8 @@ def oracle_length(sc: Scenario, rng: np.random.Generator) -> float:
 
 
 async def fly_trial(sc: Scenario, *, replanning: bool, speedup: float, rng: np.random.Generator,
-                    horizon_s: float = 12.0, margin_m: float = 3.0) -> dict[str, Any]:
+                    horizon_s: float = 12.0, margin_m: float = 3.0,
+                    traffic_margin: str = "cylinder") -> dict[str, Any]:
     """One flight on the emulator; the row of the trial."""
     from groundstation.link import Vehicle
     from groundstation.link.connection import LinkConfig
@@ -137,7 +144,7 @@ async def fly_trial(sc: Scenario, *, replanning: bool, speedup: float, rng: np.r
         recs: list[Any] = []  # kept when the flight ends in an error too
         try:
             if replanning:
-                params = ReplanParams(horizon_s=horizon_s, margin_m=margin_m)
+                params = ReplanParams(horizon_s=horizon_s, margin_m=margin_m, traffic_margin=traffic_margin)
                 rep, _ = await fly_replanning(v, chk, params=params, rng=fly_rng, timeout_s=timeout,
                                               on_record=recs.append)
             else:
@@ -202,7 +209,7 @@ class ReplanReport:
                 f"{'holds':>5} {'lat wall med/p95 s':>18} {'lat sim med/p95 s':>17} {'extra%':>7}")
         st = self.settings
         lines = [f"bench replan: speedup {st.speedup:g}, seed {st.seed}, horizon {st.horizon_s:g} s, "
-                 f"margin {st.margin_m:g} m", head]
+                 f"margin {st.margin_m:g} m, traffic margin {st.traffic_margin}", head]
         for s in self.summary():
             lines.append(
                 f"{s['scenario']:<11} {s['mode']:<8} {s['trials']:>3} {s['completed_pct']:>6.1f} "
@@ -238,6 +245,7 @@ class ReplanTask:
     speedup: float
     horizon_s: float
     margin_m: float
+    traffic_margin: str = "cylinder"
 
 
 def trial_rngs(seed: int, index: int, trial: int) -> list[np.random.Generator]:
@@ -255,7 +263,7 @@ def run_replan_task(task: ReplanTask) -> dict[str, Any]:
     oracle = oracle_length(tsc, oracle_rng) if task.replanning else math.nan
     row = asyncio.run(fly_trial(tsc, replanning=task.replanning, speedup=task.speedup,
                                 rng=fly_rng.spawn(2)[0 if task.replanning else 1], horizon_s=task.horizon_s,
-                                margin_m=task.margin_m))
+                                margin_m=task.margin_m, traffic_margin=task.traffic_margin))
     row.update(oracle_m=oracle if math.isfinite(oracle) else None, trial=task.trial, scenario=task.scenario,
                speedup=task.speedup)
     return row
@@ -265,7 +273,7 @@ def replan_tasks(settings: ReplanBenchSettings) -> list[ReplanTask]:
     modes = tuple(m for m, on in ((True, settings.replanning), (False, settings.baseline)) if on)
     return [ReplanTask(key=f"{name}/{'replan' if r else 'baseline'}/{i}", scenario=name, index=k, trial=i,
                        replanning=r, seed=settings.seed, speedup=settings.speedup, horizon_s=settings.horizon_s,
-                       margin_m=settings.margin_m)
+                       margin_m=settings.margin_m, traffic_margin=settings.traffic_margin)
             for k, name in enumerate(settings.scenarios) for i in range(settings.trials) for r in modes]
 
 

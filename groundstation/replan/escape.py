@@ -31,7 +31,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from groundstation.replan.knowledge import Knowledge
-from groundstation.replan.predict import ReplanParams, track_reach, zone_depth
+from groundstation.replan.predict import ReplanParams, track_separation, zone_depth
 from planners.scenario import Scenario
 
 FloatArray = NDArray[np.float64]
@@ -91,9 +91,7 @@ def separation_score(points: FloatArray, t: FloatArray, now_sim: float, knowledg
     worst = np.full(points.shape[0], np.inf)
     at = now_sim + t
     for tr in knowledge.tracks.values():
-        pred = tr.predict(at)  # (n, 3)
-        reach = track_reach(tr, at, params)
-        sep = np.linalg.norm(points - pred[None], axis=2) - reach[None]
+        sep, _ = track_separation(tr, points, at, params)  # (c, n)
         worst = np.minimum(worst, sep.min(axis=1))
     return worst
 

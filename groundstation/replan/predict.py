@@ -11,10 +11,28 @@ horizontal length at cruise speed and its climb or descent at the climb / descen
   conflict is certain however far ahead: acted on when it is learned);
 * every track, up to the horizon, predicted to the time the vehicle gets there
   (:meth:`groundstation.replan.knowledge.Track.predict`: constant turn rate and
-  velocity, CTRV, by default; ``prediction="cv"`` for straight lines), inside
-  ``traffic_radius_m + margin_m + margin_growth_mps * age``, where ``age`` is how far the
-  prediction reaches beyond the track's last report: a moving obstacle that changes its
-  turn (Env 4's ellipses) leaves the predicted circle, more the further ahead one looks.
+  velocity, CTRV, by default; ``prediction="cv"`` for straight lines), within
+  ``traffic_radius_m + margin_m`` of where the track may be then (:func:`track_separation`):
+  a set that grows with ``age``, how far the prediction reaches beyond the track's last
+  report, because a moving obstacle that changes its turn (Env 4's ellipses) leaves the
+  predicted circle, more the further ahead one looks.
+
+**The traffic margin is a cylinder** (``traffic_margin="cylinder"``, the default): where
+the track may be is a vertical cylinder about the prediction, of radius
+``margin_accel_mps2 * age**2 / 2`` and spanning the altitudes between the track's present
+one and its predicted one (both clipped to its envelope) grown by ``margin_growth_mps *
+age``; the vehicle must keep ``traffic_radius_m + margin_m`` from that cylinder. Horizontal
+and vertical are apart because their errors are unlike: CTRV's horizontal error comes from
+the turn rate's change and grows with the square of the time ahead (Env 4: 95th percentile
+0.5, 2.0, 4.6, 8.4, 13.1, 18.3 m at 2, 4, 6, 8, 10, 12 s, 0.13 t^2), the vertical from the
+climb's reversals and grows about linearly until it meets the bobbing's envelope (2.4, 6.8,
+9.8, 11.3 m at 2-8 s, then at most 12 m). Separate horizontal and vertical thresholds are
+how detect-and-avoid logics draw well clear (DAIDALUS's DTHR and ZTHR; Muñoz et al. 2015);
+a quadratic horizontal bound is the reachable set of a target with a bounded unknown
+acceleration. ``traffic_margin="sphere"`` is the rule before it: a sphere of radius
+``traffic_radius_m + margin_m + margin_growth_mps * age`` about the prediction, whose linear
+growth is set by the 95th percentile at 12 s and so is 4-7 m wider than the horizontal
+error at the 4-8 s where conflicts are resolved (docs/replanning.md).
 """
 
 from __future__ import annotations
@@ -32,6 +50,8 @@ FloatArray = NDArray[np.float64]
 #: An escaping candidate may come this much closer than where it starts (the flown
 #: track's corner cutting and a report's jitter): 1 m.
 ESCAPE_TOLERANCE_M = 1.0
+#: The shapes of a track's margin (``ReplanParams.traffic_margin``)
+TRAFFIC_MARGINS = ("cylinder", "sphere")
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -56,15 +76,28 @@ class ReplanParams:
     margin_m
         Clearance added to every known zone and track: 3 m (the emulator's violation
         limit of 1 m plus 2 m of GNSS and tracking error).
+    traffic_margin
+        ``"cylinder"`` (horizontal and vertical apart, the module's docstring) or
+        ``"sphere"`` (the linear growth of before, in every direction).
+    margin_accel_mps2
+        The horizontal growth of a track's margin with the cylinder:
+        ``margin_accel_mps2 * age**2 / 2``, the reach of an unknown acceleration of
+        0.3 m/s^2: the 95th percentile of CTRV's horizontal error over Env 4's ellipses
+        (0.128 t^2 m from 2 to 12 s ahead, ``tests/groundstation/test_replan_predict.py``)
+        rounded up by 17 %. At 4, 6, 8 and 12 s: 2.4, 5.4, 9.6 and 21.6 m against the
+        sphere's 6, 9, 12 and 18 m.
     margin_growth_mps
-        Growth of a track's margin per second of prediction: 1.5 m/s. Over Env 4's
+        Growth of a track's margin per second of prediction: 1.5 m/s (the cylinder: its
+        vertical growth; the sphere: in every direction). Over Env 4's
         ellipses (the emulator's 5 Hz reports, random phases; measured by
         ``tests/groundstation/test_replan_predict.py``) the CTRV prediction's error has a
         95th percentile of 2.4, 6.8, 10.6, 12.5, 15.4 and 18.5 m at 2, 4, 6, 8, 10 and
         12 s ahead: within 3 m + 1.5 m/s t all the way to the 12 s horizon. The
         straight line's is 2.6, 7.9, 13.7, 20.8, 29.5 and 39.3 m: outside it from 6 s
         on (the conflicts it predicts there are mostly spurious, and the real ones
-        appear late).
+        appear late). Vertically alone, outside the altitudes between the present one
+        and the predicted one, 2.4, 6.8, 9.8, 11.3 m at 2, 4, 6, 8 s and at most 12 m
+        (the bobbing's envelope) beyond, from take-off on: within 3 m + 1.5 m/s t.
     prediction
         The tracks' motion model: ``"ctrv"`` (constant turn rate and velocity, the
         turn rate fitted to the last second of reports, the climb clipped to the
@@ -137,6 +170,8 @@ class ReplanParams:
     horizon_s: float = 12.0
     act_s: float | None = 8.0
     margin_m: float = 3.0
+    traffic_margin: str = "cylinder"
+    margin_accel_mps2: float = 0.3
     margin_growth_mps: float = 1.5
     prediction: str = "ctrv"
     traffic_radius_m: float = 8.0
@@ -168,7 +203,11 @@ class ReplanParams:
                 raise ValueError(f"{name} must be a positive number, got {v}")
         if self.act_s is not None and not (math.isfinite(self.act_s) and self.act_s > 0):
             raise ValueError(f"act_s must be a positive number or None, got {self.act_s}")
-        for name in ("margin_m", "margin_growth_mps", "wait_slack_s", "escape_window_s", "escape_within_s"):
+        if self.traffic_margin not in TRAFFIC_MARGINS:
+            raise ValueError(f"traffic_margin must be one of {', '.join(TRAFFIC_MARGINS)}, "
+                             f"got {self.traffic_margin!r}")
+        for name in ("margin_m", "margin_accel_mps2", "margin_growth_mps", "wait_slack_s", "escape_window_s",
+                     "escape_within_s"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0):
                 raise ValueError(f"{name} must be >= 0, got {v}")
@@ -246,11 +285,50 @@ def zone_depth(zone: TimedZone, points: FloatArray, margin_m: float) -> FloatArr
     return np.linalg.norm(points - np.asarray(zone.center), axis=-1) - (zone.radius + margin_m)
 
 
-def track_reach(track: Track, at: FloatArray, params: ReplanParams) -> FloatArray:
-    """How near (m) the vehicle may come to ``track``'s predicted position at vehicle
-    times ``at``: assumed size + margin + growth with the prediction's age."""
-    return (params.traffic_radius_m + params.margin_m
-            + params.margin_growth_mps * np.maximum(at - track.sim_s, 0.0))
+def track_extent(track: Track, at: FloatArray, params: ReplanParams
+                 ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """Where the vehicle may not be because of ``track`` at vehicle times ``at`` (n,):
+    the predicted position (n, 3), the horizontal reach (n,) about it, and the lowest
+    and highest altitudes (n,) of the reach (what a repair's via point goes round)."""
+    at = np.asarray(at, dtype=float)
+    pred = track.predict(at)
+    age = np.maximum(at - track.sim_s, 0.0)
+    size = params.traffic_radius_m + params.margin_m
+    if params.traffic_margin == "sphere":
+        r = size + params.margin_growth_mps * age
+        return pred, r, pred[..., 2] - r, pred[..., 2] + r
+    z0 = min(max(float(track.pos[2]), track.z_bounds[0]), track.z_bounds[1])
+    grow_v = params.margin_growth_mps * age + size
+    return (pred, size + 0.5 * params.margin_accel_mps2 * age ** 2,
+            np.minimum(z0, pred[..., 2]) - grow_v, np.maximum(z0, pred[..., 2]) + grow_v)
+
+
+def track_separation(track: Track, points: FloatArray, at: FloatArray, params: ReplanParams
+                     ) -> tuple[FloatArray, FloatArray]:
+    """Separation (m) of ``points`` (..., n, 3) at vehicle times ``at`` (n,) beyond
+    ``track``'s margin (< 0: a conflict), and their distance from the prediction itself
+    (the escaping rule's measure of going deeper).
+
+    The sphere: the distance from the predicted position minus assumed size + margin +
+    growth with the prediction's age. The cylinder: the distance from the set the track
+    may be in (radius ``margin_accel_mps2 * age**2 / 2`` about the predicted position,
+    the altitudes between its present and its predicted one grown by
+    ``margin_growth_mps * age``) minus assumed size + margin."""
+    at = np.asarray(at, dtype=float)
+    pred = track.predict(at)
+    if params.traffic_margin == "sphere":
+        d = np.linalg.norm(points - pred, axis=-1)
+        age = np.maximum(at - track.sim_s, 0.0)
+        return d - (params.traffic_radius_m + params.margin_m + params.margin_growth_mps * age), d
+    age = np.maximum(at - track.sim_s, 0.0)
+    z0 = min(max(float(track.pos[2]), track.z_bounds[0]), track.z_bounds[1])
+    lo, hi = np.minimum(z0, pred[..., 2]), np.maximum(z0, pred[..., 2])
+    dh = np.hypot(points[..., 0] - pred[..., 0], points[..., 1] - pred[..., 1])
+    z = points[..., 2]
+    dv = np.maximum(np.maximum(lo - z, z - hi), 0.0)
+    eh = np.maximum(dh - 0.5 * params.margin_accel_mps2 * age ** 2, 0.0)
+    ev = np.maximum(dv - params.margin_growth_mps * age, 0.0)
+    return np.hypot(eh, ev) - (params.traffic_radius_m + params.margin_m), np.hypot(dh, dv)
 
 
 def first_conflict(points: FloatArray, tau: FloatArray, now_sim: float, knowledge: Knowledge,
@@ -286,13 +364,10 @@ def first_conflict(points: FloatArray, tau: FloatArray, now_sim: float, knowledg
         points, tau = points[near], tau[near]
         first = int(np.argmin(tau)) if len(tau) else 0
     for tr in knowledge.tracks.values() if len(tau) else ():
-        at = now_sim + tau
-        pred = tr.predict(at)
-        reach = track_reach(tr, at, params)
-        sep = np.linalg.norm(points - pred, axis=1)
-        bad = sep < reach
+        sep, dist = track_separation(tr, points, now_sim + tau, params)
+        bad = sep < 0
         if escaping and bad[first]:
-            bad &= sep < sep[first] - ESCAPE_TOLERANCE_M
+            bad &= dist < dist[first] - ESCAPE_TOLERANCE_M
         if bad.any():
             k = int(np.argmax(bad))
             if best is None or tau[k] < best.tau_s:

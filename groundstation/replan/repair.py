@@ -23,7 +23,13 @@ import numpy as np
 from numpy.typing import NDArray
 
 from groundstation.replan.knowledge import Knowledge
-from groundstation.replan.predict import Conflict, ReplanParams, first_conflict, timed_samples
+from groundstation.replan.predict import (
+    Conflict,
+    ReplanParams,
+    first_conflict,
+    timed_samples,
+    track_extent,
+)
 from planners.scenario import Scenario
 
 FloatArray = NDArray[np.float64]
@@ -51,9 +57,10 @@ def _leg_at(route: FloatArray, point: FloatArray) -> int:
     return int(np.argmin(np.linalg.norm(a + u[:, None] * d - point, axis=1)))
 
 
-def _centre_and_reach(conflict: Conflict, knowledge: Knowledge, now_sim: float,
-                      params: ReplanParams) -> tuple[FloatArray, float, FloatArray | None] | None:
-    """What the route met: its centre (at the conflict's time), reach and velocity."""
+def _centre_and_reach(conflict: Conflict, knowledge: Knowledge, now_sim: float, params: ReplanParams
+                      ) -> tuple[FloatArray, float, tuple[float, float], FloatArray | None] | None:
+    """What the route met: its centre (at the conflict's time), horizontal reach, the
+    lowest and highest altitude of its reach, and its velocity (traffic)."""
     p = np.asarray(conflict.point, dtype=float)
     if conflict.what == "zone":
         kz = knowledge.zones.get(conflict.ident)
@@ -62,18 +69,21 @@ def _centre_and_reach(conflict: Conflict, knowledge: Knowledge, now_sim: float,
         z = kz.zone
         reach = z.radius + params.margin_m + params.clearance_m
         if z.kind == "cylinder":
-            return np.array([z.center[0], z.center[1], p[2]]), reach, None
-        return np.asarray(z.center, dtype=float), reach, None
+            return np.array([z.center[0], z.center[1], p[2]]), reach, (p[2] - reach, p[2] + reach), None
+        return np.asarray(z.center, dtype=float), reach, (z.center[2] - reach, z.center[2] + reach), None
     tr = knowledge.tracks.get(conflict.ident)
     if tr is None:
         return None
-    at = now_sim + conflict.tau_s
-    reach = params.traffic_radius_m + params.margin_m + params.margin_growth_mps * max(at - tr.sim_s, 0.0)
-    return np.asarray(tr.predict(at), dtype=float), reach, np.asarray(tr.vel, dtype=float)
+    pred, reach_h, z_lo, z_hi = track_extent(tr, np.array([now_sim + conflict.tau_s]), params)
+    return (np.asarray(pred[0], dtype=float), float(reach_h[0]), (float(z_lo[0]), float(z_hi[0])),
+            np.asarray(tr.vel, dtype=float))
 
 
-def _vias(centre: FloatArray, reach: float, route_dir: FloatArray, vel: FloatArray | None,
-          point: FloatArray) -> list[FloatArray]:
+def _vias(centre: FloatArray, reach: float, span: tuple[float, float], route_dir: FloatArray,
+          vel: FloatArray | None, point: FloatArray) -> list[FloatArray]:
+    """Via points sideways at ``reach`` multiples from ``centre`` (at the route's height),
+    and over and under it: above and below the centre by the multiples of its reach up
+    to ``span``'s top and down to its bottom."""
     up = np.array([0.0, 0.0, 1.0])
     dirs: list[FloatArray] = []
     side = _unit(np.array([-route_dir[1], route_dir[0], 0.0]))
@@ -90,10 +100,12 @@ def _vias(centre: FloatArray, reach: float, route_dir: FloatArray, vel: FloatArr
     out = []
     for k in (TRAFFIC_REACH_MULTIPLES if vel is not None else ()) + REACH_MULTIPLES:
         for d in dirs:
-            base = centre if d[2] == 0 else np.array([point[0], point[1], centre[2]])
-            v = base + k * reach * d
             if d[2] == 0:
+                v = centre + k * reach * d
                 v[2] = point[2]  # sideways at the route's height
+            else:
+                v = np.array([point[0], point[1],
+                              centre[2] + k * ((span[1] - centre[2]) if d[2] > 0 else (span[0] - centre[2]))])
             out.append(v)
     return out
 
@@ -109,7 +121,7 @@ def repair_candidates(static: Scenario, knowledge: Knowledge, *, now_sim: float,
     what = _centre_and_reach(conflict, knowledge, now_sim, params)
     if what is None or len(remaining) < 2:
         return []
-    centre, reach, vel = what
+    centre, reach, span, vel = what
     point = np.asarray(conflict.point, dtype=float)
     k = _leg_at(remaining, point)
     route_dir = _unit(remaining[k + 1] - remaining[k])
@@ -125,7 +137,7 @@ def repair_candidates(static: Scenario, knowledge: Knowledge, *, now_sim: float,
     # point cuts their corners); the shortcut without them is a candidate too
     kept = [remaining[nxt:k + 1]] if k >= nxt else []
     cands: list[tuple[float, FloatArray, FloatArray]] = []
-    for via in _vias(centre, reach, route_dir, vel, point):
+    for via in _vias(centre, reach, span, route_dir, vel, point):
         if not (np.all(via >= lo) and np.all(via <= hi)):
             continue
         for target, tail in targets:

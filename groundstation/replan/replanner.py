@@ -34,6 +34,7 @@ from groundstation.replan.predict import (
     first_conflict,
     point_at_time,
     timed_samples,
+    track_extent,
 )
 from missions.items import Cmd
 from missions.mission import Mission
@@ -167,17 +168,15 @@ def planning_scenario(static: Scenario, knowledge: Knowledge, *, now_sim: float,
         p0 = tr.predict(now_sim)
         d0 = float(np.linalg.norm(p0 - start))
         meet = min(params.horizon_s, d0 / static.vehicle.cruise_speed_mps)
-        r = (params.traffic_radius_m + m
-             + params.margin_growth_mps * (max(now_sim - tr.sim_s, 0.0) + meet))
+        r = float(track_extent(tr, np.array([now_sim + meet]), params)[1][0])  # horizontal reach
         if d0 - 1.0 < r:  # never start inside it: what is left of the margin, if any
             r = d0 - 1.0
         if r > params.traffic_radius_m * 0.5:
             moving.append(track_as_moving(tr, now_sim, r))
     for tr in knowledge.tracks.values() if tracks_as == "swept" else ():
-        for tau in np.arange(0.0, params.horizon_s + 1e-9, _TRACK_STEP_S):
-            c = tr.predict(now_sim + tau)
-            r = params.traffic_radius_m + m + params.margin_growth_mps * max(now_sim + tau - tr.sim_s, 0.0)
-            top = float(c[2]) + r
+        taus = np.arange(0.0, params.horizon_s + 1e-9, _TRACK_STEP_S)
+        cs, rs, _, tops = track_extent(tr, now_sim + taus, params)
+        for c, r, top in zip(cs, (float(x) for x in rs), (float(x) for x in tops), strict=True):
             near = (np.hypot(ends[:, 0] - c[0], ends[:, 1] - c[1]) <= r) & (ends[:, 2] <= top)
             if top > 0 and not near.any():  # never wall in the start or the goal
                 cyl.append(Cylinder(center=(float(c[0]), float(c[1])), radius=float(r), height=top))

@@ -217,3 +217,8 @@ def test_bench_fleet_progress_line_shows_the_runs_timing_offset():
     offset = float(line.split("timing offset ")[1].split(" s")[0])
     table = next(ln for ln in out.splitlines() if ln.startswith("env3 ") and "n=" not in ln)
     assert table.rstrip().endswith(f"{offset:.1f} s")  # the same figure as the table's column
+
+
+def test_bench_replan_refuses_an_unknown_traffic_margin_in_one_line_before_flying():
+    code, msg = invoke(["bench", "replan", "--scenarios", "env4", "--trials", "1", "--traffic-margin", "cone"])
+    assert code == 2 and "--traffic-margin: expected cylinder or sphere, got 'cone'" in msg and "\n" not in msg

@@ -33,7 +33,7 @@ def test_traffic_crossing_the_route_is_a_conflict_at_the_meeting_time_and_one_mo
     # the vehicle passes y = 50 at t = 10 s; a target 30 m east of there flies west at 3 m/s
     kn.tracks[1] = Track(icao=1, callsign="X", pos=np.array([30.0, 50.0, 20.0]), vel=np.array([-3.0, 0.0, 0.0]),
                          sim_s=0.0, wall_s=0.0)
-    p = ReplanParams(margin_growth_mps=0.0, margin_m=0.0, traffic_radius_m=5.0)
+    p = ReplanParams(margin_growth_mps=0.0, margin_accel_mps2=0.0, margin_m=0.0, traffic_radius_m=5.0)
     c = first_conflict(pts, tau, 0.0, kn, p)
     assert c is not None and c.what == "traffic" and 5.0 < c.tau_s < 10.5
     kn.tracks[1] = dataclasses.replace(kn.tracks[1], vel=np.array([3.0, 0.0, 0.0]))
@@ -42,9 +42,12 @@ def test_traffic_crossing_the_route_is_a_conflict_at_the_meeting_time_and_one_mo
     # extrapolation (5 m + 3 m/s x 10 s reaches it when the vehicle passes)
     kn.tracks[1] = dataclasses.replace(kn.tracks[1], vel=np.zeros(3))
     assert first_conflict(pts, tau, 0.0, kn, p) is None
-    grown = ReplanParams(margin_growth_mps=3.0, margin_m=0.0, traffic_radius_m=5.0)
-    c = first_conflict(pts, tau, 0.0, kn, grown)
-    assert c is not None and c.tau_s > 7.0
+    # the sphere grown at 3 m/s, or the cylinder's horizontal reach at 0.6 m/s^2 (5 m +
+    # 0.3 x 10^2 m)
+    for grown in (ReplanParams(traffic_margin="sphere", margin_growth_mps=3.0, margin_m=0.0, traffic_radius_m=5.0),
+                  ReplanParams(margin_accel_mps2=0.6, margin_m=0.0, traffic_radius_m=5.0)):
+        c = first_conflict(pts, tau, 0.0, kn, grown)
+        assert c is not None and c.tau_s > 7.0, grown
 
 
 def test_a_zone_conflicts_anywhere_on_the_route_traffic_only_within_the_horizon_and_a_wait_shifts_the_times():
@@ -58,7 +61,7 @@ def test_a_zone_conflicts_anywhere_on_the_route_traffic_only_within_the_horizon_
     del kn.zones[1]
     kn.tracks[1] = Track(icao=1, callsign="X", pos=np.array([0.0, 80.0, 20.0]), vel=np.zeros(3), sim_s=0.0,
                          wall_s=0.0)
-    p = dict(margin_m=0.0, margin_growth_mps=0.0, traffic_radius_m=4.0)
+    p = dict(margin_m=0.0, margin_growth_mps=0.0, margin_accel_mps2=0.0, traffic_radius_m=4.0)
     assert first_conflict(*route, 0.0, kn, ReplanParams(horizon_s=10.0, **p)) is None
     c = first_conflict(*route, 0.0, kn, ReplanParams(horizon_s=30.0, **p))
     assert c is not None and c.what == "traffic" and abs(c.tau_s - 15.2) < 0.3
@@ -71,7 +74,7 @@ def test_an_escaping_candidate_is_refused_only_where_it_comes_closer_than_it_sta
     # a target 6 m east of the route's start, standing: the start is inside its 11 m reach
     kn.tracks[1] = Track(icao=1, callsign="X", pos=np.array([6.0, 0.0, 20.0]), vel=np.zeros(3), sim_s=0.0,
                          wall_s=0.0)
-    p = ReplanParams(margin_growth_mps=0.0)
+    p = ReplanParams(margin_growth_mps=0.0, margin_accel_mps2=0.0)
     away = timed_samples(np.array([[0.0, 0.0, 20.0], [-40.0, 0.0, 20.0]]), LIM, spacing_m=1.0, horizon_s=np.inf)
     past = timed_samples(np.array([[0.0, 0.0, 20.0], [12.0, 10.0, 20.0]]), LIM, spacing_m=1.0, horizon_s=np.inf)
     assert first_conflict(*away, 0.0, kn, p) is not None  # the flown route: a conflict now

@@ -41,8 +41,12 @@ def test_the_best_escape_from_a_head_on_target_moves_away_from_its_line_and_beat
 
     pts, tau = timed_samples(esc[0].path, st.vehicle, spacing_m=0.25, horizon_s=6.0)
     tr, p = kn.tracks[1], ReplanParams()
-    reach = p.traffic_radius_m + p.margin_m + p.margin_growth_mps * tau
-    worst = float(np.min(np.linalg.norm(pts - tr.predict(tau), axis=1) - reach))
+    # the level target's cylinder: radius a t^2 / 2 about the prediction, its own
+    # altitude grown by 1.5 m/s t up and down
+    pred = tr.predict(tau)
+    eh = np.maximum(np.hypot(*(pts - pred)[:, :2].T) - 0.5 * p.margin_accel_mps2 * tau ** 2, 0.0)
+    ev = np.maximum(np.abs(pts[:, 2] - pred[:, 2]) - p.margin_growth_mps * tau, 0.0)
+    worst = float(np.min(np.hypot(eh, ev) - (p.traffic_radius_m + p.margin_m)))
     assert abs(worst - esc[0].score_m) < 0.5
     assert abs(separation_score(pts[None], tau, 0.0, kn, p)[0] - worst) < 1e-9
 
@@ -54,7 +58,7 @@ def test_holding_is_chosen_when_the_target_is_moving_away():
     kn.tracks[1] = Track(icao=1, callsign="X", pos=pos + np.array([0.0, 12.0, 0.0]), vel=np.array([0.0, 3.0, 0.0]),
                          sim_s=0.0, wall_s=0.0)
     esc = escape_candidates(st, kn, now_sim=0.0, vehicle_pos=pos, goal=pos + np.array([0.0, 100.0, 0.0]),
-                            params=ReplanParams(margin_growth_mps=0.0))
+                            params=ReplanParams(margin_growth_mps=0.0, margin_accel_mps2=0.0))
     # every move but those towards the target keeps as much separation as holding (its
     # worst is now); holding, first or tied within rounding, is among the best
     hold = next(e for e in esc if e.path is None)

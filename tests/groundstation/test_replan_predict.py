@@ -32,8 +32,11 @@ def _fly(world: World, kn: Knowledge, t_end: float) -> None:
             kn.update(msg, float(t))
 
 
-def _env4_errors(prediction: str, taus: np.ndarray, trials: int = 6) -> np.ndarray:
-    """Prediction errors (n, len(taus)) over Env 4's obstacles at random phases."""
+def _env4_errors(prediction: str, taus: np.ndarray, trials: int = 6, t_from: float = 20.0) -> np.ndarray:
+    """Prediction errors (3, n, len(taus)) over Env 4's obstacles at random phases, from
+    ``t_from`` seconds of reports on: the distance, its horizontal part, and the vertical
+    distance outside the altitudes between the track's present and predicted one (both
+    clipped to its envelope: the cylinder margin's vertical span)."""
     sc = load_scenario("env4")
     rng = np.random.default_rng(1)
     errs = []
@@ -43,7 +46,7 @@ def _env4_errors(prediction: str, taus: np.ndarray, trials: int = 6) -> np.ndarr
         world = World(dataclasses.replace(sc, moving_obstacles=mo), sc.home)
         kn = Knowledge(home=sc.home, prediction=prediction)
         t = 0.0
-        for t_stop in np.arange(20.0, 50.0, 3.1):
+        for t_stop in np.arange(t_from, 50.0, 3.1):
             while t <= t_stop + 1e-9:
                 world.t = t
                 kn.clock(int(round(t * 1000)), t)
@@ -53,8 +56,13 @@ def _env4_errors(prediction: str, taus: np.ndarray, trials: int = 6) -> np.ndarr
             truth = np.stack([world.moving_state(kn.sim_now(world.t) + tau)[0] for tau in taus], axis=1)
             for i, tr in enumerate(sorted(kn.tracks.values(), key=lambda x: x.icao)):
                 pred = tr.predict(kn.sim_now(world.t) + taus)
-                errs.append(np.linalg.norm(pred - truth[i], axis=1))
-    return np.asarray(errs)
+                d = pred - truth[i]
+                z0 = float(np.clip(tr.pos[2], *tr.z_bounds))
+                lo, hi = np.minimum(z0, pred[:, 2]), np.maximum(z0, pred[:, 2])
+                zt = truth[i][:, 2]
+                errs.append([np.linalg.norm(d, axis=1), np.hypot(d[:, 0], d[:, 1]),
+                             np.maximum(np.maximum(lo - zt, zt - hi), 0.0)])
+    return np.moveaxis(np.asarray(errs), 1, 0)
 
 
 def test_ctrv_predicts_a_circling_target_where_a_straight_line_does_not():
@@ -75,14 +83,37 @@ def test_ctrv_predicts_a_circling_target_where_a_straight_line_does_not():
 
 
 def test_on_env4_the_ctrv_error_stays_inside_the_grown_margin_and_the_straight_lines_leaves_it():
-    p = ReplanParams()
+    p = ReplanParams(traffic_margin="sphere")
     taus = np.array([2.0, 4.0, 6.0, 8.0, 10.0, 12.0])
     margin = p.margin_m + p.margin_growth_mps * taus
-    ctrv = np.percentile(_env4_errors("ctrv", taus), 95, axis=0)
-    cv = np.percentile(_env4_errors("cv", taus), 95, axis=0)
+    ctrv = np.percentile(_env4_errors("ctrv", taus)[0], 95, axis=0)
+    cv = np.percentile(_env4_errors("cv", taus)[0], 95, axis=0)
     assert (ctrv < margin).all(), (ctrv, margin)
     assert (cv[2:] > margin[2:]).all(), (cv, margin)  # from 6 s ahead on
     assert (ctrv[3:] < 0.7 * cv[3:]).all(), (ctrv, cv)
+
+
+def test_on_env4_from_take_off_the_ctrv_error_stays_inside_the_cylinder_margin_apart_in_each_direction():
+    """The cylinder's calibration (ReplanParams.traffic_margin): the horizontal error's
+    95th percentile inside margin + a t^2 / 2, the vertical one (outside the altitudes
+    between the present and the predicted one) inside margin + 1.5 m/s t, from the first
+    seconds of reports on (the flights meet the first obstacle 5-10 s after take-off);
+    the horizontal bound is 2.4-3.6 m narrower than the sphere's at 4-8 s ahead."""
+    p = ReplanParams()
+    assert p.traffic_margin == "cylinder"
+    taus = np.array([2.0, 4.0, 6.0, 8.0, 10.0, 12.0])
+    _, horiz, vert = np.percentile(_env4_errors("ctrv", taus, t_from=1.0), 95, axis=1)
+    h_margin = p.margin_m + 0.5 * p.margin_accel_mps2 * taus ** 2
+    v_margin = p.margin_m + p.margin_growth_mps * taus
+    assert (horiz < h_margin).all(), (horiz, h_margin)
+    assert (vert < v_margin).all(), (vert, v_margin)
+    assert (h_margin[1:4] < p.margin_m + p.margin_growth_mps * taus[1:4] - 2.0).all()
+    # the horizontal error grows with the square of the time ahead, not linearly
+    assert 1.7 < math.log(horiz[-1] / horiz[2]) / math.log(taus[-1] / taus[2]) < 2.3, horiz
+    # the clipped climb alone, before the envelope is seen, is far outside the vertical
+    # margin: the span between the present and the predicted altitude is what holds
+    total_early = np.percentile(_env4_errors("ctrv", taus, t_from=1.0)[0], 95, axis=0)
+    assert total_early[3] > v_margin[3] + 5.0, total_early
 
 
 def test_the_climb_is_clipped_to_the_envelope_only_once_the_target_turned_back_both_ways():
@@ -145,7 +176,7 @@ def test_traffic_is_acted_on_within_act_s_and_zones_anywhere():
     pts, tau = timed_samples(route, VehicleLimits(), spacing_m=1.0, horizon_s=math.inf)
     _crossing(kn, 50.0)  # the vehicle passes y = 50 at 10 s, the target crosses it at 10 s
     assert ReplanParams().act_s == 8.0 and ReplanParams().horizon_s == 12.0
-    p = ReplanParams(margin_m=0.0, margin_growth_mps=0.0, traffic_radius_m=5.0)
+    p = ReplanParams(margin_m=0.0, margin_growth_mps=0.0, margin_accel_mps2=0.0, traffic_radius_m=5.0)
     c = conflict_to_act_on(pts, tau, 0.0, kn, p)
     assert c is None  # within the horizon, not yet within 8 s
     c = conflict_to_act_on(pts, tau, 0.0, kn, dataclasses.replace(p, act_s=None))
@@ -179,7 +210,7 @@ def test_a_wait_is_taken_only_when_it_still_clears_with_the_slack():
     got = {}
     for slack in (0.0, 2.0):
         p = ReplanParams(wait_slack_s=slack, local_repair=False, plan_budget_s=0.01, margin_m=0.0,
-                         margin_growth_mps=0.0, traffic_radius_m=5.0, horizon_s=30.0)
+                         margin_growth_mps=0.0, margin_accel_mps2=0.0, traffic_radius_m=5.0, horizon_s=30.0)
         pts, tau = timed_samples(route, lim, spacing_m=1.0, horizon_s=math.inf)
         c = first_conflict(pts, tau, 0.0, kn, p)
         assert c is not None and c.what == "traffic"
@@ -218,3 +249,37 @@ def test_a_vehicle_just_inside_a_zones_margin_replans_only_if_the_route_goes_dee
     # outside the margin, a route that enters it by half a metre is a conflict as before
     c = act([[12.0, 30.0, 20.0], [10.5, 50.0, 20.0], [12.0, 70.0, 20.0]])
     assert c is not None and c.what == "zone"
+
+
+def test_the_cylinder_margin_keeps_horizontal_and_vertical_apart_and_spans_a_climb():
+    from groundstation.replan.predict import Conflict, track_extent, track_separation
+    from groundstation.replan.repair import _centre_and_reach
+
+    cyl = ReplanParams(margin_m=0.0, traffic_radius_m=5.0)  # 0.3 m/s^2 across, 1.5 m/s up and down
+    sph = dataclasses.replace(cyl, traffic_margin="sphere")
+    level = Track(icao=1, callsign="X", pos=np.array([0.0, 0.0, 20.0]), vel=np.zeros(3), sim_s=0.0, wall_s=0.0)
+    at = np.array([4.0])  # 4 s ahead: 2.4 m across, 6 m up and down; the sphere 6 m
+    beside, above = np.array([[10.0, 0.0, 20.0]]), np.array([[0.0, 0.0, 30.0]])
+    sep = lambda tr, pt, p: float(track_separation(tr, pt, at, p)[0][0])  # noqa: E731
+    assert sep(level, beside, cyl) == pytest.approx(10.0 - 2.4 - 5.0)
+    assert sep(level, beside, sph) == pytest.approx(10.0 - 6.0 - 5.0)
+    assert sep(level, above, cyl) == pytest.approx(10.0 - 6.0 - 5.0) == sep(level, above, sph)
+    # a climb at 2 m/s: the track may be anywhere between 20 m now and 28 m then
+    climb = dataclasses.replace(level, vel=np.array([0.0, 0.0, 2.0]))
+    assert sep(climb, np.array([[0.0, 0.0, 24.0]]), cyl) == pytest.approx(-5.0)
+    assert sep(climb, np.array([[0.0, 0.0, 10.0]]), cyl) == pytest.approx(10.0 - 6.0 - 5.0)  # below now
+    assert sep(climb, np.array([[0.0, 0.0, 10.0]]), sph) == pytest.approx(18.0 - 6.0 - 5.0)  # from 28 m
+    # the escaping rule's measure: the distance from the prediction (the span), no growth
+    assert float(track_separation(climb, np.array([[3.0, 4.0, 24.0]]), at, cyl)[1][0]) == pytest.approx(5.0)
+    # the extent a repair goes round: horizontal reach, the span grown both ways
+    pred, reach, lo, hi = track_extent(climb, at, cyl)
+    assert reach[0] == pytest.approx(7.4) and (lo[0], hi[0]) == pytest.approx((20.0 - 11.0, 28.0 + 11.0))
+    c = Conflict(what="traffic", ident=1, tau_s=4.0, point=(0.0, 0.0, 28.0), reveal_wall_s=0.0, reveal_sim_s=0.0)
+    kn = Knowledge(home=load_scenario("env4").home)
+    kn.tracks[1] = climb
+    got = _centre_and_reach(c, kn, 0.0, cyl)
+    assert got is not None
+    centre, r, span, vel = got
+    assert np.allclose(centre, pred[0]) and r == pytest.approx(7.4) and span == pytest.approx((9.0, 39.0))
+    with pytest.raises(ValueError, match="traffic_margin"):
+        ReplanParams(traffic_margin="cone")
