@@ -26,7 +26,7 @@ import contextlib
 import math
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -41,7 +41,7 @@ from groundstation.replan.predict import (
     first_conflict,
     timed_samples,
 )
-from groundstation.replan.replanner import Route, replan, route_of, static_part
+from groundstation.replan.replanner import Route, planner_budget_s, replan, route_of, static_part
 from planners.scenario import Scenario
 
 FloatArray = NDArray[np.float64]
@@ -277,9 +277,12 @@ class ReplanMonitor:
     async def _replan_body(self, pos: FloatArray, now_sim: float, remaining: FloatArray, c: Conflict | None,
                            *, resume: bool, detect: float) -> None:
         lead_s = 0.0 if resume else max(self.params.lead_s, self._latency_s * self.knowledge.rate * 1.5)
+        # the planner's budget on the vehicle's clock (what is left before the conflict)
+        budget = planner_budget_s(c, self.params, self.knowledge.rate)
+        params = self.params if budget == self.params.plan_budget_s else replace(self.params, plan_budget_s=budget)
         out = await self._plan_off_loop(
             static=self.static, knowledge=self.knowledge, now_sim=now_sim, vehicle_pos=pos, remaining=remaining,
-            conflict=c, params=self.params, lead_s=lead_s, lands=self.route.lands, rng=self.rng.spawn(1)[0])
+            conflict=c, params=params, lead_s=lead_s, lands=self.route.lands, rng=self.rng.spawn(1)[0])
         cause = c.describe() if c is not None else "holding"
         reveal_w = c.reveal_wall_s if c is not None else detect
         reveal_s = c.reveal_sim_s if c is not None else now_sim

@@ -134,7 +134,10 @@ class ReplanParams:
     plan_budget_s
         Wall seconds a replan may spend on new candidates (planner and gate) before it
         gives up and the vehicle holds: 1.5 s (the target is a second from report to
-        acceptance; a candidate begun within the budget is finished).
+        acceptance; a candidate begun within the budget is finished). Against traffic
+        no longer than until the conflict comes within ``escape_within_s`` on the
+        vehicle's clock (:func:`groundstation.replan.replanner.planner_budget_s`): at
+        speed-up 4 a conflict 8 s ahead leaves 1 s, at speed-up 1 one 5 s ahead 1 s.
     hold_before_s
         A replan not accepted this long (vehicle seconds) before its conflict holds
         the vehicle while it goes on: 3 s, braking from cruise (5 m/s at 3 m/s^2: 1.7 s,

@@ -201,6 +201,25 @@ class ReplanOutcome:
     escape: bool = False
 
 
+def planner_budget_s(conflict: Conflict | None, params: ReplanParams, rate: float) -> float:
+    """Wall seconds the planner may run for ``conflict`` on a vehicle whose clock runs
+    ``rate`` times the wall clock (the emulator's speed-up; 1 for a real vehicle).
+
+    ``plan_budget_s``, and for traffic no longer than until the conflict comes within
+    ``escape_within_s`` on the vehicle's clock: the point from which the escape is taken
+    at once, which is also what the planner falls back to. A fixed wall budget is four
+    times as much flight at speed-up 4 (a 1.75 s replan there was 7 s of flight on the
+    old route and a collision, docs/replanning.md), and on a loaded ground station the
+    planner's wall time, not the vehicle, decided how late the escape came. At least
+    0.05 s (one planner try is finished once begun). Zones keep the fixed budget: the
+    monitor brakes before a zone (``hold_before_s``) whatever the replan does."""
+    budget = params.plan_budget_s
+    if conflict is not None and conflict.what == "traffic":
+        left = (conflict.tau_s - params.escape_within_s) / max(rate, 1e-3)
+        budget = min(budget, max(left, 0.05))
+    return budget
+
+
 def replan(static: Scenario, knowledge: Knowledge, *, now_sim: float, vehicle_pos: FloatArray,
            remaining: FloatArray, conflict: Conflict | None, params: ReplanParams, lead_s: float,
            lands: bool, rng: np.random.Generator) -> ReplanOutcome:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from groundstation.replan.escape import escape_candidates, separation_score
 from groundstation.replan.knowledge import Knowledge, KnownZone, Track
@@ -100,3 +101,19 @@ def test_a_cornered_replan_escapes_instead_of_holding():
     assert out.path is not None and np.allclose(out.path[0], pos)
     off = replan(st, kn, params=ReplanParams(local_repair=False, escape_window_s=0.0, plan_budget_s=0.01), **common)
     assert not off.escape
+
+
+def test_the_planners_budget_is_what_is_left_on_the_vehicles_clock_before_the_escape_is_due():
+    from groundstation.replan.predict import Conflict
+    from groundstation.replan.replanner import planner_budget_s
+
+    p = ReplanParams()  # 1.5 s budget, escape at once within 4 s
+    def conflict(what: str, tau: float) -> Conflict:
+        return Conflict(what=what, ident=1, tau_s=tau, point=(0.0, 0.0, 0.0), reveal_wall_s=0.0, reveal_sim_s=0.0)
+    assert planner_budget_s(conflict("traffic", 8.0), p, 1.0) == 1.5  # speed-up 1, 8 s ahead: unchanged
+    assert planner_budget_s(conflict("traffic", 5.0), p, 1.0) == pytest.approx(1.0)
+    assert planner_budget_s(conflict("traffic", 8.0), p, 4.0) == pytest.approx(1.0)  # 4 s of flight at 4x
+    assert planner_budget_s(conflict("traffic", 6.0), p, 8.0) == pytest.approx(0.25)
+    assert planner_budget_s(conflict("traffic", 3.0), p, 1.0) == pytest.approx(0.05)  # one try at most
+    assert planner_budget_s(conflict("zone", 5.0), p, 8.0) == 1.5  # the monitor brakes before a zone
+    assert planner_budget_s(None, p, 4.0) == 1.5  # holding: replanning from where it holds
