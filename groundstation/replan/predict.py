@@ -275,6 +275,10 @@ def timed_samples(route: FloatArray, limits: VehicleLimits, *, spacing_m: float,
     for k in (int(i) for i in np.flatnonzero(wait > 0)):
         tw = t_start[k] - wait[k] + np.arange(0.0, wait[k] + 1e-9, 0.5)
         pts, tau = np.vstack([pts, np.repeat(r[k:k + 1], len(tw), axis=0)]), np.concatenate([tau, tw])
+    # in time order (the waits' samples were appended): the first bad sample of a
+    # conflict test is then its earliest, as for a route without waits
+    order = np.argsort(tau, kind="stable")
+    pts, tau = pts[order], tau[order]
     keep = tau <= horizon_s
     return pts[keep], tau[keep]
 

@@ -67,6 +67,18 @@ def test_a_zone_conflicts_anywhere_on_the_route_traffic_only_within_the_horizon_
     assert c is not None and c.what == "traffic" and abs(c.tau_s - 15.2) < 0.3
     _, tau = timed_samples(_straight(), LIM, spacing_m=1.0, horizon_s=100.0, holds={1: 7.0})
     assert abs(tau.max() - (20.0 + 7.0)) < 1e-9
+    # a wait's samples are in time order with the route's: the conflict reported is the
+    # earliest, here at the waiting point (4-10 s), not the later one on the way on
+    route = np.array([[0.0, 0.0, 20.0], [0.0, 20.0, 20.0], [0.0, 100.0, 20.0]])
+    pts, tau = timed_samples(route, LIM, spacing_m=1.0, horizon_s=100.0, holds={1: 6.0})
+    assert np.all(np.diff(tau) >= 0)
+    # (a target standing 6 m beside the waiting point, its reach 5 m + 0.2 m/s t: the
+    # waiting vehicle meets it from 5 s on, and again on the way on at 10 s)
+    kn.tracks[1] = dataclasses.replace(kn.tracks[1], pos=np.array([6.0, 20.0, 20.0]))
+    slow = ReplanParams(horizon_s=30.0, traffic_margin="sphere", margin_m=0.0, margin_growth_mps=0.2,
+                        traffic_radius_m=5.0)
+    c = first_conflict(pts, tau, 0.0, kn, slow)
+    assert c is not None and 5.0 <= c.tau_s <= 5.5, c
 
 
 def test_an_escaping_candidate_is_refused_only_where_it_comes_closer_than_it_starts():
