@@ -18,6 +18,7 @@ and only then asks the planner (FPAPF or the terrain planner).
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -42,6 +43,23 @@ REACH_MULTIPLES = (1.0, 1.2, 1.5, 2.0, 2.7)
 #: and shorter. Not for zones: a via point inside the reach makes the legs hug the margin,
 #: and the flown track, which cuts corners, strays into it (env3-popup: held at its edge).
 TRAFFIC_REACH_MULTIPLES = (0.5, 0.7, 0.85)
+#: Against traffic the via points stand all round the target's predicted position: this
+#: many azimuths from the route's direction (every 22.5 degrees), each at the route's
+#: height and above and below it by half the multiple of the reach's vertical extent.
+#: The few directions of a zone's repair (sideways, across the target's motion, away,
+#: over, under) made env4's repairs 1.5-3 times as long as the shortest one-via detour
+#: that clears the same checks (on a 4 m grid, replayed from flights' records: +30.7 m
+#: against +17.1 m, +15.3 against +5.3 m; docs/replanning.md); ~450 via points are
+#: screened at once (:func:`_clear_of_traffic`), the survivors checked one by one.
+TRAFFIC_AZIMUTHS = 16
+TRAFFIC_RISES = (-0.5, 0.0, 0.5)
+#: ... and on a lattice about the conflict's point in the route's frame (metres along the
+#: route's horizontal direction, across it, up): the shortest clear detour need not stand
+#: beside where the target is predicted to be at the conflict's time, it passes where
+#: the target will not be when the vehicle gets there (the grid's optima above).
+TRAFFIC_LATTICE_M = (np.arange(-30.0, 42.1, 6.0), np.arange(-42.0, 42.1, 6.0), np.arange(-12.0, 12.1, 6.0))
+#: The screen's time step (vehicle seconds): 0.25 s, 1.25 m at cruise.
+_SCREEN_DT_S = 0.25
 
 
 def _unit(v: FloatArray) -> FloatArray | None:
@@ -110,6 +128,74 @@ def _vias(centre: FloatArray, reach: float, span: tuple[float, float], route_dir
     return out
 
 
+def _traffic_vias(centre: FloatArray, reach: float, span: tuple[float, float], route_dir: FloatArray,
+                  vel: FloatArray | None, point: FloatArray) -> list[FloatArray]:
+    """The via points round a track's predicted position (``TRAFFIC_AZIMUTHS``, and
+    across its motion and away from it, at ``TRAFFIC_RISES``), and over and under it."""
+    base = math.atan2(route_dir[1], route_dir[0])
+    az = base + 2 * math.pi * np.arange(TRAFFIC_AZIMUTHS) / TRAFFIC_AZIMUTHS
+    dirs = [np.array([math.cos(a), math.sin(a), 0.0]) for a in az]
+    if vel is not None:
+        across = _unit(np.array([-vel[1], vel[0], 0.0]))
+        if across is not None:
+            dirs += [across, -across]
+    away = _unit(np.array([point[0] - centre[0], point[1] - centre[1], 0.0]))
+    if away is not None:
+        dirs.append(away)
+    up, down = span[1] - centre[2], centre[2] - span[0]
+    out = []
+    for k in TRAFFIC_REACH_MULTIPLES + REACH_MULTIPLES:
+        for d in dirs:
+            for rise in TRAFFIC_RISES:
+                v = centre + k * reach * d
+                v[2] = point[2] + rise * k * (up if rise > 0 else down)
+                out.append(v)
+        out.append(np.array([point[0], point[1], centre[2] + k * up]))
+        out.append(np.array([point[0], point[1], centre[2] - k * down]))
+    h = _unit(np.array([route_dir[0], route_dir[1], 0.0]))
+    if h is not None:
+        side = np.array([-h[1], h[0], 0.0])
+        a, c, w = (g.reshape(-1) for g in np.meshgrid(*TRAFFIC_LATTICE_M, indexing="ij"))
+        out.extend(point[None] + a[:, None] * h + c[:, None] * side + w[:, None] * np.array([0.0, 0.0, 1.0]))
+    return out
+
+
+def _positions_at(routes: FloatArray, limits: Any, t: FloatArray) -> FloatArray:
+    """Positions (c, n, 3) at times ``t`` (n,) along each of ``routes`` (c, m, 3), flown at
+    the vehicle's speeds (the timing of :func:`groundstation.replan.predict.leg_times`);
+    the last point after the route's end."""
+    d = np.diff(routes, axis=1)
+    horiz = np.hypot(d[..., 0], d[..., 1]) / limits.cruise_speed_mps
+    vert = np.where(d[..., 2] > 0, d[..., 2] / limits.climb_rate_mps, -d[..., 2] / limits.descent_rate_mps)
+    dt = np.maximum(np.maximum(horiz, vert), 1e-9)  # (c, m - 1)
+    ends = np.cumsum(dt, axis=1)
+    k = np.minimum((t[None, :, None] >= ends[:, None, :]).sum(axis=2), dt.shape[1] - 1)  # (c, n)
+    rows = np.arange(len(routes))[:, None]
+    u = np.clip((t[None] - (ends[rows, k] - dt[rows, k])) / dt[rows, k], 0.0, 1.0)
+    return routes[rows, k] + u[..., None] * d[rows, k]
+
+
+def _clear_of_traffic(routes: FloatArray, knowledge: Knowledge, now_sim: float, params: ReplanParams,
+                      limits: Any) -> NDArray[np.bool_]:
+    """Which of ``routes`` (c, m, 3) no known track conflicts with to the horizon, every
+    ``_SCREEN_DT_S`` (the rule of :func:`groundstation.replan.predict.first_conflict`,
+    escaping, on all candidates at once): a screen, the survivors are checked exactly."""
+    from groundstation.replan.predict import ESCAPE_TOLERANCE_M, track_separation
+
+    ok = np.ones(len(routes), dtype=bool)
+    if not knowledge.tracks or not len(routes):
+        return ok
+    t = np.arange(0.0, params.horizon_s + 1e-9, _SCREEN_DT_S)
+    pts = _positions_at(routes, limits, t)
+    for tr in knowledge.tracks.values():
+        sep, dist = track_separation(tr, pts, now_sim + t, params)
+        bad = sep < 0
+        inside = bad[:, :1]
+        bad = np.where(inside, bad & (dist < dist[:, :1] - ESCAPE_TOLERANCE_M), bad)
+        ok &= ~bad.any(axis=1)
+    return ok
+
+
 def repair_candidates(static: Scenario, knowledge: Knowledge, *, now_sim: float, vehicle_pos: FloatArray,
                       lead: FloatArray, remaining: FloatArray, nxt: int, rejoin: int | None,
                       conflict: Conflict, params: ReplanParams, max_candidates: int = 3) -> list[FloatArray]:
@@ -137,16 +223,23 @@ def repair_candidates(static: Scenario, knowledge: Knowledge, *, now_sim: float,
     # point cuts their corners); the shortcut without them is a candidate too
     kept = [remaining[nxt:k + 1]] if k >= nxt else []
     cands: list[tuple[float, FloatArray, FloatArray]] = []
-    for via in _vias(centre, reach, span, route_dir, vel, point):
-        if not (np.all(via >= lo) and np.all(via <= hi)):
-            continue
-        for target, tail in targets:
-            for keep in ([kept[0], np.zeros((0, 3))] if kept else [np.zeros((0, 3))]):
-                new = np.vstack([lead[None], keep, via[None], target[None]])
-                full = np.vstack([*head, new, tail]) if len(tail) else np.vstack([*head, new])
+    vias = np.array(_traffic_vias(centre, reach, span, route_dir, vel, point) if vel is not None
+                    else _vias(centre, reach, span, route_dir, vel, point))
+    vias = vias[np.all((vias >= lo) & (vias <= hi), axis=1)]
+    for target, tail in targets:
+        for keep in ([kept[0], np.zeros((0, 3))] if kept else [np.zeros((0, 3))]):
+            # every via point's route at once: (vias, vertices, 3)
+            pre = np.vstack([*head, lead[None], keep])
+            post = np.vstack([target[None], tail]) if len(tail) else target[None]
+            fulls = np.concatenate([np.broadcast_to(pre, (len(vias),) + pre.shape), vias[:, None],
+                                    np.broadcast_to(post, (len(vias),) + post.shape)], axis=1)
+            lengths = np.linalg.norm(np.diff(fulls, axis=1), axis=2).sum(axis=1)
+            screen = _clear_of_traffic(fulls, knowledge, now_sim, params, static.vehicle)
+            last = keep[-1] if len(keep) else lead
+            for i in np.flatnonzero(screen):
                 # the legs the repair adds: from the last kept point through via to target
-                fresh = np.vstack([(keep[-1] if len(keep) else lead)[None], via[None], target[None]])
-                cands.append((float(np.linalg.norm(np.diff(full, axis=0), axis=1).sum()), full, fresh))
+                fresh = np.vstack([last[None], vias[i][None], target[None]])
+                cands.append((float(lengths[i]), fulls[i], fresh))
     cands.sort(key=lambda c: c[0])
     out: list[FloatArray] = []
     lim = static.vehicle

@@ -458,3 +458,41 @@ def test_the_replanning_process_answers_as_the_replanner_in_this_process():
     assert [it.command for it in there.check.mission.items] == [it.command for it in here.check.mission.items]
     # the flyability series stay in the child (2.7 MB of pickle on map1): the verdict comes back
     assert there.check.report is None and here.check.report is not None and not there.check.reasons
+
+
+def test_a_repair_round_traffic_is_never_longer_than_with_the_zones_few_directions_and_often_shorter(monkeypatch):
+    """The traffic via points (all round the target and on a lattice in the route's frame)
+    hold the zones' sideways, across, away, over and under ones: the shortest clear
+    repair is no longer, and in these crossings shorter; every candidate clears the exact
+    check."""
+    import groundstation.replan.repair as rep
+    from groundstation.replan.replanner import static_part
+
+    st = static_part(load_scenario("env4"))
+    route = np.array([[10.0, 10.0, 20.0], [10.0, 170.0, 20.0]])
+    lead = np.array([10.0, 20.0, 20.0])
+    p = ReplanParams()
+    pts, tau = timed_samples(route, LIM, spacing_m=1.0, horizon_s=np.inf)
+
+    def shortest(kn: Knowledge) -> tuple[float, list[np.ndarray]]:
+        c = first_conflict(pts, tau, 0.0, kn, p)
+        assert c is not None and c.what == "traffic"
+        got = rep.repair_candidates(st, kn, now_sim=0.0, vehicle_pos=route[0], lead=lead, remaining=route, nxt=1,
+                                    rejoin=None, conflict=c, params=p)
+        return (float(np.linalg.norm(np.diff(got[0], axis=0), axis=1).sum()) if got else np.inf), got
+
+    shorter = 0
+    for x0, vx, vy, w in ((40.0, -3.0, 0.0, 0.0), (-20.0, 3.0, 0.5, 0.0), (35.0, -2.0, 1.5, 0.2), (30.0, -2.5, -1.0, -0.15)):
+        kn = Knowledge(home=st.home)
+        kn.tracks[7] = Track(icao=7, callsign="T", pos=np.array([x0, 55.0, 20.0]), vel=np.array([vx, vy, 0.0]),
+                             sim_s=0.0, wall_s=0.0, turn_rate_rps=w)
+        new, got = shortest(kn)
+        for cand in got:
+            assert first_conflict(*timed_samples(cand, LIM, spacing_m=1.0, horizon_s=np.inf), 0.0, kn, p,
+                                  escaping=True) is None
+        with monkeypatch.context() as m:
+            m.setattr(rep, "_traffic_vias", rep._vias)
+            old, _ = shortest(kn)
+        assert new <= old + 0.5, (x0, new, old)
+        shorter += new < old - 1.0
+    assert shorter >= 2, shorter
