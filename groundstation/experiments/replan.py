@@ -169,6 +169,7 @@ async def fly_trial(sc: Scenario, *, replanning: bool, speedup: float, rng: np.r
         incidents=[f"{i.kind} at t={i.world_s:.1f} s ({i.what})" for i in world.incidents],
         replans=len(done),
         holds=sum(1 for x in recs if x.outcome == "hold"),
+        shortened=sum(1 for x in recs if x.outcome == "shortened"),
         latency_wall_s=[x.latency_wall_s for x in done],
         latency_sim_s=[x.latency_sim_s for x in done],
         plan_s=[x.plan_s for x in done], gate_s=[x.gate_s for x in done], upload_s=[x.upload_s for x in done],
@@ -198,6 +199,9 @@ class ReplanReport:
                 "flights_with_incident": sum(1 for t in trials if t["collisions"] or t["violations"]),
                 "replans_per_flight": float(np.mean([t["replans"] for t in trials])),
                 "holds": sum(t["holds"] for t in trials),
+                # shorter routes taken in flight (replanner.shorten; not replans); rows of
+                # journals from before it have none
+                "shortened_per_flight": float(np.mean([t.get("shortened", 0) for t in trials])),
                 "latency_wall_median_s": _q(lw, 50), "latency_wall_p95_s": _q(lw, 95),
                 "latency_sim_median_s": _q(ls, 50), "latency_sim_p95_s": _q(ls, 95),
                 "extra_length_mean_pct": 100.0 * float(np.mean(extra)) if extra else math.nan,
@@ -206,14 +210,15 @@ class ReplanReport:
 
     def text(self) -> str:
         head = (f"{'scenario':<11} {'mode':<8} {'n':>3} {'done%':>6} {'coll':>4} {'viol':>4} {'repl/fl':>7} "
-                f"{'holds':>5} {'lat wall med/p95 s':>18} {'lat sim med/p95 s':>17} {'extra%':>7}")
+                f"{'short/fl':>8} {'holds':>5} {'lat wall med/p95 s':>18} {'lat sim med/p95 s':>17} {'extra%':>7}")
         st = self.settings
         lines = [f"bench replan: speedup {st.speedup:g}, seed {st.seed}, horizon {st.horizon_s:g} s, "
                  f"margin {st.margin_m:g} m, traffic margin {st.traffic_margin}", head]
         for s in self.summary():
             lines.append(
                 f"{s['scenario']:<11} {s['mode']:<8} {s['trials']:>3} {s['completed_pct']:>6.1f} "
-                f"{s['collisions']:>4} {s['violations']:>4} {s['replans_per_flight']:>7.2f} {s['holds']:>5} "
+                f"{s['collisions']:>4} {s['violations']:>4} {s['replans_per_flight']:>7.2f} "
+                f"{s['shortened_per_flight']:>8.2f} {s['holds']:>5} "
                 f"{s['latency_wall_median_s']:>8.2f}/{s['latency_wall_p95_s']:<9.2f} "
                 f"{s['latency_sim_median_s']:>7.2f}/{s['latency_sim_p95_s']:<9.2f} {s['extra_length_mean_pct']:>7.1f}")
         return "\n".join(lines)

@@ -50,11 +50,16 @@ FloatArray = NDArray[np.float64]
 CHECK_S = 0.1
 
 
+#: Outcomes of a record whose new route the vehicle accepted ("shortened": a shorter route
+#: clear now, :func:`groundstation.replan.replanner.shorten`, not a conflict's replan)
+ROUTE_OUTCOMES = ("replanned", "resumed", "shortened")
+
+
 @dataclass(frozen=True, kw_only=True, eq=False)
 class ReplanRecord:
     """One replan: why, how long it took, what it replaced with what."""
 
-    outcome: str  # "replanned" | "hold" | "resumed" | "failed"
+    outcome: str  # "replanned" | "hold" | "resumed" | "shortened" | "failed"
     cause: str
     reason: str  # why no route was found ("" when one was)
     how: str  # "detour" | "goal" | ""
@@ -74,6 +79,11 @@ class ReplanRecord:
     conflict_point: tuple[float, float, float] | None = None  # where the old route met it
 
     @property
+    def route_accepted(self) -> bool:
+        """Whether the vehicle took ``new_route`` (a replan, a resumption, a shortening)."""
+        return self.outcome in ROUTE_OUTCOMES
+
+    @property
     def latency_wall_s(self) -> float:
         return self.accepted_wall_s - self.reveal_wall_s
 
@@ -82,7 +92,7 @@ class ReplanRecord:
         return self.accepted_sim_s - self.reveal_sim_s
 
     def line(self) -> str:
-        if self.outcome in ("replanned", "resumed"):
+        if self.route_accepted:
             return (f"replan ({self.cause}): {self.how} of {0 if self.new_route is None else len(self.new_route)} waypoints, "
                     f"accepted {self.latency_wall_s:.2f} s after the report ({self.latency_sim_s:.1f} s "
                     f"vehicle time; plan {self.plan_s:.2f} s, gate {self.gate_s:.2f} s, upload "
@@ -125,6 +135,8 @@ class ReplanMonitor:
         self._news = asyncio.Event()
         self._latency_s = self.params.expected_latency_s
         self._last_replan_sim = -float("inf")
+        self._last_shorten_sim = -float("inf")
+        self._detoured = False  # the route was changed round traffic (shortening looks for a shorter one)
         self._last_try_wall = -float("inf")
         self._hold_cause: Conflict | None = None
         self._uploading = False
@@ -236,7 +248,16 @@ class ReplanMonitor:
         pts, tau = timed_samples(remaining, self.static.vehicle, spacing_m=self.params.spacing_m,
                                  horizon_s=math.inf, holds=holds)
         c = conflict_to_act_on(pts, tau, now_sim, self.knowledge, self.params)
-        if c is None or now_sim - self._last_replan_sim < self.params.replan_interval_s:
+        if c is None:
+            if (self._detoured and self.params.shorten_s > 0 and not holds
+                    and now_sim - self._last_shorten_sim >= self.params.shorten_s
+                    and now_sim - self._last_replan_sim >= self.params.replan_interval_s):
+                self._last_shorten_sim = now_sim
+                self._last_try_wall = time.monotonic()
+                await self._replan_body(pos, now_sim, remaining, None, resume=False, detect=time.monotonic(),
+                                        shortening=True)
+            return
+        if now_sim - self._last_replan_sim < self.params.replan_interval_s:
             return
         await self._replan(pos, now_sim, remaining, c, resume=False)
 
@@ -275,15 +296,18 @@ class ReplanMonitor:
                      _NO_OUTCOME, 0.0, remaining, None, c)
 
     async def _replan_body(self, pos: FloatArray, now_sim: float, remaining: FloatArray, c: Conflict | None,
-                           *, resume: bool, detect: float) -> None:
+                           *, resume: bool, detect: float, shortening: bool = False) -> None:
         lead_s = 0.0 if resume else max(self.params.lead_s, self._latency_s * self.knowledge.rate * 1.5)
         # the planner's budget on the vehicle's clock (what is left before the conflict)
         budget = planner_budget_s(c, self.params, self.knowledge.rate)
         params = self.params if budget == self.params.plan_budget_s else replace(self.params, plan_budget_s=budget)
         out = await self._plan_off_loop(
             static=self.static, knowledge=self.knowledge, now_sim=now_sim, vehicle_pos=pos, remaining=remaining,
-            conflict=c, params=params, lead_s=lead_s, lands=self.route.lands, rng=self.rng.spawn(1)[0])
-        cause = c.describe() if c is not None else "holding"
+            conflict=c, params=params, lead_s=lead_s, lands=self.route.lands, rng=self.rng.spawn(1)[0],
+            shortening=shortening)
+        if shortening and not out.ok:
+            return  # the route flown stays: nothing shorter is clear now
+        cause = c.describe() if c is not None else "shorter route" if shortening else "holding"
         reveal_w = c.reveal_wall_s if c is not None else detect
         reveal_s = c.reveal_sim_s if c is not None else now_sim
         nan = float("nan")
@@ -324,9 +348,12 @@ class ReplanMonitor:
         # the lead follows the latencies seen (a slow replan lengthens it, fast ones
         # shorten it again)
         self._latency_s = max(self.params.expected_latency_s, 0.5 * self._latency_s + 0.5 * (accepted - detect))
-        self._last_replan_sim = now_sim
+        if not shortening:  # a conflict right after a shortening is acted on at once
+            self._last_replan_sim = now_sim
+            # a route changed round traffic (not a wait) is what shortening looks at
+            self._detoured = c is not None and c.what == "traffic" and not out.how.startswith("wait")
         self.holding, self._hold_cause = False, None
-        self._record("resumed" if resume else "replanned", cause, "", out.how, reveal_w, reveal_s, detect,
+        self._record("shortened" if shortening else "resumed" if resume else "replanned", cause, "", out.how, reveal_w, reveal_s, detect,
                      accepted, self.knowledge.sim_now(accepted), out, accepted - t0, remaining, out.path, c)
         await self._read_back(items, cause, out, remaining, c)
 

@@ -163,6 +163,13 @@ class ReplanParams:
         seconds (:mod:`groundstation.replan.escape`) instead of holding where it is:
         6 s, a 25 m move at cruise plus a second; holding is one of the moves, taken
         when it is as good. 0: hold, as before.
+    shorten_s
+        While the route is changed round traffic and nothing is to be acted on, look this
+        often (vehicle seconds) for a shorter route that is clear now
+        (:func:`groundstation.replan.replanner.shorten`): 2 s. 0: never.
+    shorten_min_m
+        ... and take it only if it is at least this much shorter: 3 m (an upload for less
+        is not worth its round trips).
     escape_within_s
         A conflict with traffic this near (vehicle seconds) skips the planner and
         escapes at once: 4 s (the planner's 1.5 s budget is 6 s of flight at speed-up 4;
@@ -197,6 +204,8 @@ class ReplanParams:
     wait_slack_s: float = 2.0
     escape_window_s: float = 6.0
     escape_within_s: float = 4.0
+    shorten_s: float = 2.0
+    shorten_min_m: float = 3.0
 
     def __post_init__(self) -> None:
         for name in ("horizon_s", "traffic_radius_m", "lead_s", "expected_latency_s", "spacing_m",
@@ -210,7 +219,7 @@ class ReplanParams:
             raise ValueError(f"traffic_margin must be one of {', '.join(TRAFFIC_MARGINS)}, "
                              f"got {self.traffic_margin!r}")
         for name in ("margin_m", "margin_accel_mps2", "margin_growth_mps", "wait_slack_s", "escape_window_s",
-                     "escape_within_s"):
+                     "escape_within_s", "shorten_s", "shorten_min_m"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0):
                 raise ValueError(f"{name} must be >= 0, got {v}")

@@ -220,10 +220,79 @@ def planner_budget_s(conflict: Conflict | None, params: ReplanParams, rate: floa
     return budget
 
 
+def _length(path: FloatArray) -> float:
+    return float(np.linalg.norm(np.diff(path, axis=0), axis=1).sum())
+
+
+def shorten(static: Scenario, knowledge: Knowledge, *, now_sim: float, vehicle_pos: FloatArray,
+            remaining: FloatArray, params: ReplanParams, lead_s: float, lands: bool,
+            rng: np.random.Generator) -> ReplanOutcome:
+    """A shorter route than ``remaining`` from its lead point, if one is clear now.
+
+    A detour round traffic is drawn for the prediction's reach when it was decided, 4-8 s
+    before the vehicle gets there; the reach shrinks as the vehicle comes nearer and the
+    reports go on. From the lead point, each later vertex of the remaining route is tried
+    as the next one (skipping the vertices between), straight or, if traffic is in the
+    way, by the repair's one via point (:func:`groundstation.replan.repair.repair_candidates`);
+    the shortest that has no predicted conflict and passes the gate is taken if it is at
+    least ``params.shorten_min_m`` shorter. The same checks as any repair: it is as safe.
+    """
+    from groundstation.pipeline.checks import path_reasons
+    from groundstation.replan.repair import _sample, repair_candidates
+    from planners.geometry import cylinder_clearance
+
+    lim = static.vehicle
+    lead, nxt = point_at_time(remaining, lim, lead_s)
+    head = [vehicle_pos[None]] if np.linalg.norm(lead - vehicle_pos) > 0.5 else []
+    now_len = _length(np.vstack(head + [lead[None], remaining[nxt:]]))
+    sc = gate_scenario(static, knowledge)
+    t0 = time.perf_counter()
+    best: tuple[float, FloatArray] | None = None
+    for j in range(nxt + 1, len(remaining)):
+        direct = np.vstack(head + [lead[None], remaining[j:]])
+        if _length(direct) > now_len - params.shorten_min_m or (best is not None and _length(direct) >= best[0]):
+            continue
+        pts, tau = timed_samples(direct, lim, spacing_m=params.spacing_m, horizon_s=math.inf)
+        c = first_conflict(pts, tau, now_sim, knowledge, params, escaping=True)
+        cands: list[FloatArray] = []
+        if c is None:
+            fresh = _sample(np.vstack([lead[None], remaining[j:j + 1]]), params.spacing_m)
+            if not path_reasons(sc, direct)[0] and not (
+                    sc.kind == "obstacles" and sc.obstacles
+                    and float(np.min(cylinder_clearance(sc, fresh))) < params.clearance_m):
+                cands = [direct]
+        elif c.what == "traffic":
+            # the shortcut as a remaining route (vehicle, lead, then vertex j on), repaired
+            via_lead = np.vstack([vehicle_pos[None], lead[None], remaining[j:]])
+            rejoin = _rejoin(via_lead, 2, c, knowledge, now_sim, params, static)
+            cands = repair_candidates(static, knowledge, now_sim=now_sim, vehicle_pos=vehicle_pos, lead=lead,
+                                      remaining=via_lead, nxt=2, rejoin=rejoin, conflict=c, params=params,
+                                      max_candidates=1)
+        for cand in cands:
+            n = _length(cand)
+            if n <= now_len - params.shorten_min_m and (best is None or n < best[0]):
+                best = (n, cand)
+    t_plan = time.perf_counter() - t0
+    if best is None:
+        return ReplanOutcome(ok=False, reason="no shorter route", plan_s=t_plan)
+    t0 = time.perf_counter()
+    chk, why = _gate(static, knowledge, best[1], lands, rng)
+    t_gate = time.perf_counter() - t0
+    if chk is None:
+        return ReplanOutcome(ok=False, reason=f"shorter route: {why}", plan_s=t_plan, gate_s=t_gate)
+    first = next(i for i, it in enumerate(chk.mission.items) if it.command == Cmd.NAV_WAYPOINT)
+    return ReplanOutcome(ok=True, reason="", path=best[1], check=chk, first_seq=first,
+                         how=f"shorter by {now_len - best[0]:.0f} m", plan_s=t_plan, gate_s=t_gate)
+
+
 def replan(static: Scenario, knowledge: Knowledge, *, now_sim: float, vehicle_pos: FloatArray,
            remaining: FloatArray, conflict: Conflict | None, params: ReplanParams, lead_s: float,
-           lands: bool, rng: np.random.Generator) -> ReplanOutcome:
-    """Plan from the vehicle's position ``lead_s`` ahead on ``remaining`` to its end."""
+           lands: bool, rng: np.random.Generator, shortening: bool = False) -> ReplanOutcome:
+    """Plan from the vehicle's position ``lead_s`` ahead on ``remaining`` to its end
+    (``shortening``: :func:`shorten`, a shorter route if one is clear)."""
+    if shortening:
+        return shorten(static, knowledge, now_sim=now_sim, vehicle_pos=vehicle_pos, remaining=remaining,
+                       params=params, lead_s=lead_s, lands=lands, rng=rng)
     lim = static.vehicle
     goal = np.asarray(remaining[-1], dtype=float)
     lead_t = min(lead_s, 0.5 * conflict.tau_s) if conflict is not None else lead_s

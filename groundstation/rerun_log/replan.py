@@ -47,7 +47,7 @@ class ReplanLogger:
         s.set_time(E.WALL_TIME, timestamp=_to_epoch(t))
         s.log(self._e("old_route"), rr.LineStrips3D([np.asarray(record.old_route, dtype=np.float32)],
                                                     colors=[_OLD]))
-        if record.new_route is not None and record.outcome in ("replanned", "resumed"):
+        if record.new_route is not None and record.route_accepted:
             s.log(self._e("new_route"), rr.LineStrips3D([np.asarray(record.new_route, dtype=np.float32)],
                                                         colors=[_NEW], labels=[record.how], show_labels=True))
             s.log(self._e("latency_wall_s"), rr.Scalars(float(record.latency_wall_s)))

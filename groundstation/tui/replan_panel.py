@@ -57,7 +57,7 @@ def map_overlay(record: Any) -> Overlay:
         # where the ground station predicts it (CTRV: an arc of its turn; a line when straight)
         ahead = np.asarray(tr.predict(tr.sim_s + np.linspace(0.0, _TRACK_AHEAD_S, _TRACK_POINTS)), dtype=float)
         paths.append((tr.callsign or f"{tr.icao:06X}", KNOWN_COLOUR, ahead))
-    if record.new_route is not None and record.outcome in ("replanned", "resumed"):
+    if record.new_route is not None and record.route_accepted:
         paths.append(("replan", ROUTE_COLOUR, np.asarray(record.new_route, dtype=float)))
     conflict = None if record.conflict_point is None else np.asarray(record.conflict_point, dtype=float)
     return Overlay(paths=tuple(paths), conflict=conflict)
@@ -130,10 +130,10 @@ def install(screen: Any) -> list[tuple[str, str]]:
     if getattr(screen, "replan_switch", None) is None:
         def shown(record: Any) -> None:
             mon, console = screen.replan_switch.monitor, getattr(screen.session, "console", None)
-            if record.outcome in ("replanned", "resumed") and mon is not None and console is not None:
+            if record.route_accepted and mon is not None and console is not None:
                 with contextlib.suppress(Exception):  # the Mission tab shows what the vehicle flies now
                     console.set_mission(mon.route.mission)
-            screen.app.notify(record.line(), severity="information" if record.outcome in ("replanned", "resumed")
+            screen.app.notify(record.line(), severity="information" if record.route_accepted
                               else "warning", timeout=6)
             _draw(screen, map_overlay(record))
 

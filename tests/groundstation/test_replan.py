@@ -496,3 +496,33 @@ def test_a_repair_round_traffic_is_never_longer_than_with_the_zones_few_directio
         assert new <= old + 0.5, (x0, new, old)
         shorter += new < old - 1.0
     assert shorter >= 2, shorter
+
+
+def test_shortening_takes_the_shortest_clear_route_from_the_lead_point_and_nothing_when_none_is_shorter():
+    from groundstation.replan.replanner import shorten, static_part
+
+    st = static_part(load_scenario("env4"))
+    # a detour 40 m to the east round where a target was; the goal straight north
+    route = np.array([[10.0, 10.0, 20.0], [10.0, 20.0, 20.0], [50.0, 60.0, 20.0], [10.0, 150.0, 20.0]])
+    p = ReplanParams()
+    common = dict(now_sim=0.0, vehicle_pos=route[0], remaining=route, params=p, lead_s=2.0, lands=True,
+                  rng=np.random.default_rng(0))
+    kn = Knowledge(home=st.home)
+    out = shorten(st, kn, **common)  # nothing known in the way: straight from the lead point to the goal
+    assert out.ok and out.check is not None and out.how.startswith("shorter by")
+    assert np.allclose(out.path[0], route[0]) and np.allclose(out.path[-1], route[-1]) and len(out.path) == 3
+    # a target standing on the straight line: the shortest clear route goes round it, and
+    # is still shorter than the detour flown; every one is clear of it
+    kn.tracks[1] = Track(icao=1, callsign="X", pos=np.array([10.0, 70.0, 20.0]), vel=np.zeros(3), sim_s=0.0,
+                         wall_s=0.0)
+    out = shorten(st, kn, **common)
+    length = lambda q: float(np.linalg.norm(np.diff(q, axis=0), axis=1).sum())  # noqa: E731
+    assert out.ok and out.path is not None and length(out.path) <= length(route) - p.shorten_min_m
+    assert first_conflict(*timed_samples(out.path, LIM, spacing_m=1.0, horizon_s=np.inf), 0.0, kn, p,
+                          escaping=True) is None
+    assert len(out.path) == 4  # lead, one via point, goal (from the vehicle)
+    # already straight: nothing shorter
+    straight = np.array([[10.0, 10.0, 20.0], [10.0, 150.0, 20.0]])
+    del kn.tracks[1]
+    out = shorten(st, kn, **{**common, "remaining": straight, "vehicle_pos": straight[0]})
+    assert not out.ok and out.reason == "no shorter route"
