@@ -92,6 +92,11 @@ class ReplanRecord:
         return self.accepted_sim_s - self.reveal_sim_s
 
     def line(self) -> str:
+        if self.outcome == "shortened":
+            n = 0 if self.new_route is None else len(self.new_route)
+            return (f"replan ({self.cause}): {self.how}, {n} waypoints, accepted in "
+                    f"{self.accepted_wall_s - self.detect_wall_s:.2f} s (plan {self.plan_s:.2f} s, gate "
+                    f"{self.gate_s:.2f} s, upload {self.upload_s:.2f} s)")
         if self.route_accepted:
             return (f"replan ({self.cause}): {self.how} of {0 if self.new_route is None else len(self.new_route)} waypoints, "
                     f"accepted {self.latency_wall_s:.2f} s after the report ({self.latency_sim_s:.1f} s "

@@ -50,7 +50,8 @@ class ReplanLogger:
         if record.new_route is not None and record.route_accepted:
             s.log(self._e("new_route"), rr.LineStrips3D([np.asarray(record.new_route, dtype=np.float32)],
                                                         colors=[_NEW], labels=[record.how], show_labels=True))
-            s.log(self._e("latency_wall_s"), rr.Scalars(float(record.latency_wall_s)))
+            if record.outcome != "shortened":  # a shorter route answers no report: no latency
+                s.log(self._e("latency_wall_s"), rr.Scalars(float(record.latency_wall_s)))
         else:
             s.log(self._e("new_route"), rr.Clear(recursive=False))
         if record.conflict_point is not None:

@@ -333,8 +333,13 @@ def test_a_replan_is_recorded_in_rerun_with_its_routes_conflict_and_what_was_kno
     stream = rr.RecordingStream("uavplan-test", recording_id=uuid.uuid4())
     stream.save(path)
     log = ReplanLogger(stream, root="env3-popup")
+    short = ReplanRecord(outcome="shortened", reason="", how="shorter by 9 m", accepted_wall_s=2.4,
+                         accepted_sim_s=4.4, upload_s=0.05, new_route=np.array([[0.0, 0.0, 20.0], [0.0, 100.0, 20.0]]),
+                         **{**common, "cause": "shorter route", "conflict_point": None})
+    assert short.route_accepted and "shorter by 9 m, 2 waypoints, accepted in 1.30 s" in short.line()
     log(ok)
     log(held)
+    log(short)
     stream.flush()
     stream.disconnect()
     rows: dict[str, int] = {}
@@ -343,7 +348,8 @@ def test_a_replan_is_recorded_in_rerun_with_its_routes_conflict_and_what_was_kno
     base = "env3-popup/link/replan/"
     for child in ("old_route", "new_route", "conflict", "known/zones", "known/traffic", "latency_wall_s", "events"):
         assert rows.get(base + child, 0) >= 1, (child, sorted(rows))
-    assert rows[base + "events"] == 2 and rows[base + "latency_wall_s"] == 1  # a hold has no latency
+    # a hold and a shortening have no latency (nothing was reported to answer)
+    assert rows[base + "events"] == 3 and rows[base + "latency_wall_s"] == 1
 
 
 def test_local_repair_goes_beside_a_zone_and_a_crossing_track():
