@@ -128,3 +128,11 @@ def test_fly_with_builtin_emulator_lands(tmp_path, monkeypatch, capsys):
     est = d["estimate"]  # the app's flight time and energy estimate, in the CLI too
     assert 0 < est["time_s"] < 600 and est["energy_wh"] > 0 and 0 < est["battery_pct"] < 100
     assert est["time_s"] == pytest.approx(sum(p["time_s"] for p in est["phases"].values()))
+
+
+def test_fly_replan_refuses_an_unknown_traffic_margin_in_one_line_before_connecting(tmp_path, monkeypatch, capsys):
+    good = _path_file(tmp_path, [[8, 12, 10], [8, 30, 12], [20, 40, 12]])
+    code, _, err = cli(monkeypatch, capsys, "fly", str(good), "--replan", "--traffic-margin", "cone",
+                       "--connect", "udpout:127.0.0.1:9")
+    assert code == 2 and "traffic_margin must be one of cylinder, sphere, got 'cone'" in err, err
+    assert len(err.strip().splitlines()) == 1
