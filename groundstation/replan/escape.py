@@ -31,7 +31,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from groundstation.replan.knowledge import Knowledge
-from groundstation.replan.predict import ReplanParams, track_separation, zone_depth
+from groundstation.replan.predict import ReplanParams, positions_at, track_separation, zone_depth
 from planners.scenario import Scenario
 
 FloatArray = NDArray[np.float64]
@@ -65,25 +65,6 @@ def _moves(lengths: tuple[float, ...]) -> FloatArray:
     return (np.asarray(lengths, dtype=float)[:, None, None] * d[None]).reshape(-1, 3)
 
 
-def _timed(starts: FloatArray, ends: FloatArray, goal: FloatArray, speed: float, climb: float, descent: float,
-           t: FloatArray) -> FloatArray:
-    """Positions (c, n, 3) at times ``t`` (n,) of each route start -> end -> goal at the
-    vehicle's speeds (the same per-leg timing as predict.leg_times)."""
-    def leg_time(d: FloatArray) -> FloatArray:
-        horiz = np.hypot(d[..., 0], d[..., 1]) / speed
-        vert = np.where(d[..., 2] > 0, d[..., 2] / climb, -d[..., 2] / descent)
-        return np.maximum(np.maximum(horiz, vert), 1e-9)
-
-    d1 = ends - starts
-    d2 = goal[None] - ends
-    t1, t2 = leg_time(d1), leg_time(d2)  # (c,)
-    u1 = np.clip(t[None] / t1[:, None], 0.0, 1.0)
-    u2 = np.clip((t[None] - t1[:, None]) / t2[:, None], 0.0, 1.0)
-    first = starts[:, None] + u1[..., None] * d1[:, None]
-    second = ends[:, None] + u2[..., None] * d2[:, None]
-    return np.where((t[None] <= t1[:, None])[..., None], first, second)
-
-
 def separation_score(points: FloatArray, t: FloatArray, now_sim: float, knowledge: Knowledge,
                      params: ReplanParams) -> FloatArray:
     """Worst separation beyond the grown margin (m) of each timed candidate: ``points``
@@ -112,8 +93,10 @@ def escape_candidates(static: Scenario, knowledge: Knowledge, *, now_sim: float,
     lo, hi = static.bounds.lo, static.bounds.hi
     inside = np.all((ends >= lo) & (ends <= hi), axis=1)
     ends = ends[inside]
-    starts = np.repeat(pos[None], len(ends), axis=0)
-    pts = _timed(starts, ends, goal, lim.cruise_speed_mps, lim.climb_rate_mps, lim.descent_rate_mps, t)
+    # each move's route: vehicle -> end -> goal, at the vehicle's speeds
+    routes = np.stack([np.repeat(pos[None], len(ends), axis=0), ends, np.repeat(goal[None], len(ends), axis=0)],
+                      axis=1)
+    pts = positions_at(routes, lim, t)
     score = separation_score(np.concatenate([pts, np.repeat(pos[None, None], len(t), axis=1)]), t, now_sim,
                              knowledge, params)
     hold_score = float(score[-1])

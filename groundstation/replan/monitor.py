@@ -258,7 +258,6 @@ class ReplanMonitor:
                     and now_sim - self._last_shorten_sim >= self.params.shorten_s
                     and now_sim - self._last_replan_sim >= self.params.replan_interval_s):
                 self._last_shorten_sim = now_sim
-                self._last_try_wall = time.monotonic()
                 await self._replan_body(pos, now_sim, remaining, None, resume=False, detect=time.monotonic(),
                                         shortening=True)
             return

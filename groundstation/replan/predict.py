@@ -251,11 +251,24 @@ class Conflict:
 
 
 def leg_times(route: FloatArray, limits: VehicleLimits, speed_mps: float | None = None) -> FloatArray:
-    """Seconds per leg of ``route`` (m, 3): (m - 1,)."""
-    d = np.diff(np.asarray(route, dtype=float), axis=0)
-    horiz = np.hypot(d[:, 0], d[:, 1]) / (speed_mps or limits.cruise_speed_mps)
-    vert = np.where(d[:, 2] > 0, d[:, 2] / limits.climb_rate_mps, -d[:, 2] / limits.descent_rate_mps)
+    """Seconds per leg of ``route`` (..., m, 3): (..., m - 1)."""
+    d = np.diff(np.asarray(route, dtype=float), axis=-2)
+    horiz = np.hypot(d[..., 0], d[..., 1]) / (speed_mps or limits.cruise_speed_mps)
+    vert = np.where(d[..., 2] > 0, d[..., 2] / limits.climb_rate_mps, -d[..., 2] / limits.descent_rate_mps)
     return np.maximum(horiz, vert)
+
+
+def positions_at(routes: FloatArray, limits: VehicleLimits, t: FloatArray) -> FloatArray:
+    """Positions (c, n, 3) at times ``t`` (n,) from the start of each of ``routes``
+    (c, m, 3), flown at the timing of :func:`leg_times`; the last point after a route's end
+    (many candidates at once: the repair's screen, the escape's moves)."""
+    d = np.diff(routes, axis=1)
+    dt = np.maximum(leg_times(routes, limits), 1e-9)  # (c, m - 1)
+    ends = np.cumsum(dt, axis=1)
+    k = np.minimum((t[None, :, None] >= ends[:, None, :]).sum(axis=2), dt.shape[1] - 1)  # (c, n)
+    rows = np.arange(len(routes))[:, None]
+    u = np.clip((t[None] - (ends[rows, k] - dt[rows, k])) / dt[rows, k], 0.0, 1.0)
+    return routes[rows, k] + u[..., None] * d[rows, k]
 
 
 def timed_samples(route: FloatArray, limits: VehicleLimits, *, spacing_m: float, horizon_s: float,
@@ -301,22 +314,35 @@ def zone_depth(zone: TimedZone, points: FloatArray, margin_m: float) -> FloatArr
     return np.linalg.norm(points - np.asarray(zone.center), axis=-1) - (zone.radius + margin_m)
 
 
+def _cylinder(track: Track, at: FloatArray, params: ReplanParams
+              ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]:
+    """The cylinder margin's parts at vehicle times ``at``: the predicted position, the
+    horizontal growth, the span of altitudes between the present (clipped to the track's
+    envelope) and the predicted one, and the vertical growth."""
+    pred = track.predict(at)
+    age = np.maximum(at - track.sim_s, 0.0)
+    z0 = min(max(float(track.pos[2]), track.z_bounds[0]), track.z_bounds[1])
+    return (pred, 0.5 * params.margin_accel_mps2 * age ** 2, np.minimum(z0, pred[..., 2]),
+            np.maximum(z0, pred[..., 2]), params.margin_growth_mps * age)
+
+
+def _sphere_radius(track: Track, at: FloatArray, params: ReplanParams) -> FloatArray:
+    return (params.traffic_radius_m + params.margin_m
+            + params.margin_growth_mps * np.maximum(at - track.sim_s, 0.0))
+
+
 def track_extent(track: Track, at: FloatArray, params: ReplanParams
                  ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
     """Where the vehicle may not be because of ``track`` at vehicle times ``at`` (n,):
     the predicted position (n, 3), the horizontal reach (n,) about it, and the lowest
     and highest altitudes (n,) of the reach (what a repair's via point goes round)."""
     at = np.asarray(at, dtype=float)
-    pred = track.predict(at)
-    age = np.maximum(at - track.sim_s, 0.0)
-    size = params.traffic_radius_m + params.margin_m
     if params.traffic_margin == "sphere":
-        r = size + params.margin_growth_mps * age
+        pred, r = track.predict(at), _sphere_radius(track, at, params)
         return pred, r, pred[..., 2] - r, pred[..., 2] + r
-    z0 = min(max(float(track.pos[2]), track.z_bounds[0]), track.z_bounds[1])
-    grow_v = params.margin_growth_mps * age + size
-    return (pred, size + 0.5 * params.margin_accel_mps2 * age ** 2,
-            np.minimum(z0, pred[..., 2]) - grow_v, np.maximum(z0, pred[..., 2]) + grow_v)
+    size = params.traffic_radius_m + params.margin_m
+    pred, grow_h, lo, hi, grow_v = _cylinder(track, at, params)
+    return pred, size + grow_h, lo - grow_v - size, hi + grow_v + size
 
 
 def track_separation(track: Track, points: FloatArray, at: FloatArray, params: ReplanParams
@@ -331,19 +357,14 @@ def track_separation(track: Track, points: FloatArray, at: FloatArray, params: R
     the altitudes between its present and its predicted one grown by
     ``margin_growth_mps * age``) minus assumed size + margin."""
     at = np.asarray(at, dtype=float)
-    pred = track.predict(at)
     if params.traffic_margin == "sphere":
-        d = np.linalg.norm(points - pred, axis=-1)
-        age = np.maximum(at - track.sim_s, 0.0)
-        return d - (params.traffic_radius_m + params.margin_m + params.margin_growth_mps * age), d
-    age = np.maximum(at - track.sim_s, 0.0)
-    z0 = min(max(float(track.pos[2]), track.z_bounds[0]), track.z_bounds[1])
-    lo, hi = np.minimum(z0, pred[..., 2]), np.maximum(z0, pred[..., 2])
+        d = np.linalg.norm(points - track.predict(at), axis=-1)
+        return d - _sphere_radius(track, at, params), d
+    pred, grow_h, lo, hi, grow_v = _cylinder(track, at, params)
     dh = np.hypot(points[..., 0] - pred[..., 0], points[..., 1] - pred[..., 1])
     z = points[..., 2]
     dv = np.maximum(np.maximum(lo - z, z - hi), 0.0)
-    eh = np.maximum(dh - 0.5 * params.margin_accel_mps2 * age ** 2, 0.0)
-    ev = np.maximum(dv - params.margin_growth_mps * age, 0.0)
+    eh, ev = np.maximum(dh - grow_h, 0.0), np.maximum(dv - grow_v, 0.0)
     return np.hypot(eh, ev) - (params.traffic_radius_m + params.margin_m), np.hypot(dh, dv)
 
 

@@ -28,6 +28,7 @@ from groundstation.replan.predict import (
     Conflict,
     ReplanParams,
     first_conflict,
+    positions_at,
     timed_samples,
     track_extent,
 )
@@ -129,7 +130,7 @@ def _vias(centre: FloatArray, reach: float, span: tuple[float, float], route_dir
 
 
 def _traffic_vias(centre: FloatArray, reach: float, span: tuple[float, float], route_dir: FloatArray,
-                  vel: FloatArray | None, point: FloatArray) -> list[FloatArray]:
+                  vel: FloatArray | None, point: FloatArray) -> FloatArray:
     """The via points round a track's predicted position (``TRAFFIC_AZIMUTHS``, and
     across its motion and away from it, at ``TRAFFIC_RISES``), and over and under it."""
     base = math.atan2(route_dir[1], route_dir[0])
@@ -143,36 +144,22 @@ def _traffic_vias(centre: FloatArray, reach: float, span: tuple[float, float], r
     if away is not None:
         dirs.append(away)
     up, down = span[1] - centre[2], centre[2] - span[0]
-    out = []
-    for k in TRAFFIC_REACH_MULTIPLES + REACH_MULTIPLES:
-        for d in dirs:
-            for rise in TRAFFIC_RISES:
-                v = centre + k * reach * d
-                v[2] = point[2] + rise * k * (up if rise > 0 else down)
-                out.append(v)
-        out.append(np.array([point[0], point[1], centre[2] + k * up]))
-        out.append(np.array([point[0], point[1], centre[2] - k * down]))
+    k = np.array(TRAFFIC_REACH_MULTIPLES + REACH_MULTIPLES)[:, None, None]  # (k, 1, 1)
+    rise = np.array(TRAFFIC_RISES)[None, None, :]  # (1, 1, r)
+    d = np.asarray(dirs)  # (d, 3)
+    around = np.empty((k.shape[0], len(d), rise.shape[2], 3))
+    around[..., :2] = centre[:2] + k[..., None] * reach * d[None, :, None, :2]  # (k, d, 1, 2) over the rises
+    around[..., 2] = point[2] + rise * k * np.where(rise > 0, up, down)
+    kk = k.reshape(-1)
+    over = np.stack([np.full_like(kk, point[0]), np.full_like(kk, point[1]), centre[2] + kk * up], axis=1)
+    under = np.stack([np.full_like(kk, point[0]), np.full_like(kk, point[1]), centre[2] - kk * down], axis=1)
+    out = [around.reshape(-1, 3), over, under]
     h = _unit(np.array([route_dir[0], route_dir[1], 0.0]))
     if h is not None:
         side = np.array([-h[1], h[0], 0.0])
         a, c, w = (g.reshape(-1) for g in np.meshgrid(*TRAFFIC_LATTICE_M, indexing="ij"))
-        out.extend(point[None] + a[:, None] * h + c[:, None] * side + w[:, None] * np.array([0.0, 0.0, 1.0]))
-    return out
-
-
-def _positions_at(routes: FloatArray, limits: Any, t: FloatArray) -> FloatArray:
-    """Positions (c, n, 3) at times ``t`` (n,) along each of ``routes`` (c, m, 3), flown at
-    the vehicle's speeds (the timing of :func:`groundstation.replan.predict.leg_times`);
-    the last point after the route's end."""
-    d = np.diff(routes, axis=1)
-    horiz = np.hypot(d[..., 0], d[..., 1]) / limits.cruise_speed_mps
-    vert = np.where(d[..., 2] > 0, d[..., 2] / limits.climb_rate_mps, -d[..., 2] / limits.descent_rate_mps)
-    dt = np.maximum(np.maximum(horiz, vert), 1e-9)  # (c, m - 1)
-    ends = np.cumsum(dt, axis=1)
-    k = np.minimum((t[None, :, None] >= ends[:, None, :]).sum(axis=2), dt.shape[1] - 1)  # (c, n)
-    rows = np.arange(len(routes))[:, None]
-    u = np.clip((t[None] - (ends[rows, k] - dt[rows, k])) / dt[rows, k], 0.0, 1.0)
-    return routes[rows, k] + u[..., None] * d[rows, k]
+        out.append(point[None] + a[:, None] * h + c[:, None] * side + w[:, None] * np.array([0.0, 0.0, 1.0]))
+    return np.vstack(out)
 
 
 def _clear_of_traffic(routes: FloatArray, knowledge: Knowledge, now_sim: float, params: ReplanParams,
@@ -186,7 +173,7 @@ def _clear_of_traffic(routes: FloatArray, knowledge: Knowledge, now_sim: float, 
     if not knowledge.tracks or not len(routes):
         return ok
     t = np.arange(0.0, params.horizon_s + 1e-9, _SCREEN_DT_S)
-    pts = _positions_at(routes, limits, t)
+    pts = positions_at(routes, limits, t)
     for tr in knowledge.tracks.values():
         sep, dist = track_separation(tr, pts, now_sim + t, params)
         bad = sep < 0
@@ -200,9 +187,7 @@ def repair_candidates(static: Scenario, knowledge: Knowledge, *, now_sim: float,
                       lead: FloatArray, remaining: FloatArray, nxt: int, rejoin: int | None,
                       conflict: Conflict, params: ReplanParams, max_candidates: int = 3) -> list[FloatArray]:
     """Full candidate routes (vehicle, lead, via, rejoin, rest), shortest first."""
-    from groundstation.pipeline.checks import path_reasons
     from groundstation.replan.replanner import gate_scenario
-    from planners.geometry import cylinder_clearance
 
     what = _centre_and_reach(conflict, knowledge, now_sim, params)
     if what is None or len(remaining) < 2:
@@ -243,18 +228,10 @@ def repair_candidates(static: Scenario, knowledge: Knowledge, *, now_sim: float,
     cands.sort(key=lambda c: c[0])
     out: list[FloatArray] = []
     lim = static.vehicle
-    floor = params.clearance_m
-    if sc.kind == "obstacles" and sc.obstacles:  # a lead point nearer than that may leave
-        ends = np.vstack([vehicle_pos, lead] + [t for t, _ in targets])
-        floor = min(floor, float(np.min(cylinder_clearance(sc, ends))))
+    floor = clearance_floor(sc, np.vstack([vehicle_pos, lead] + [t for t, _ in targets]), params.clearance_m)
     for _, full, fresh in cands:
-        reasons, _hit = path_reasons(sc, full)
-        if reasons:
+        if not legs_clear(sc, full, fresh, floor, params.spacing_m):
             continue
-        if sc.kind == "obstacles" and sc.obstacles:  # the new legs keep the clearance
-            pts = _sample(fresh, params.spacing_m)
-            if float(np.min(cylinder_clearance(sc, pts))) < floor:
-                continue
         pts, tau = timed_samples(full, lim, spacing_m=params.spacing_m, horizon_s=math.inf)
         if first_conflict(pts, tau, now_sim, knowledge, params, escaping=True) is not None:
             continue
@@ -262,6 +239,31 @@ def repair_candidates(static: Scenario, knowledge: Knowledge, *, now_sim: float,
         if len(out) >= max_candidates:
             break
     return out
+
+
+def clearance_floor(sc: Scenario, ends: FloatArray, clearance_m: float) -> float:
+    """The clearance a candidate's new legs keep from the obstacle field's cylinders:
+    ``clearance_m``, or less where one of ``ends`` (the vehicle, the lead point, the
+    target) is already nearer (a vehicle nearer than that may leave)."""
+    from planners.geometry import cylinder_clearance
+
+    if sc.kind == "obstacles" and sc.obstacles:
+        return min(clearance_m, float(np.min(cylinder_clearance(sc, ends))))
+    return clearance_m
+
+
+def legs_clear(sc: Scenario, full: FloatArray, fresh: FloatArray, floor: float, spacing_m: float) -> bool:
+    """The static checks of a candidate route ``full`` in ``sc`` (the static scenario and
+    the known zones): the gate's leg and altitude-band reasons, and in obstacle fields its
+    new legs ``fresh`` at least ``floor`` from every cylinder."""
+    from groundstation.pipeline.checks import path_reasons
+    from planners.geometry import cylinder_clearance
+
+    if path_reasons(sc, full)[0]:
+        return False
+    if sc.kind == "obstacles" and sc.obstacles:
+        return float(np.min(cylinder_clearance(sc, _sample(fresh, spacing_m)))) >= floor
+    return True
 
 
 def _sample(path: FloatArray, spacing_m: float) -> FloatArray:

@@ -237,9 +237,7 @@ def shorten(static: Scenario, knowledge: Knowledge, *, now_sim: float, vehicle_p
     the shortest that has no predicted conflict and passes the gate is taken if it is at
     least ``params.shorten_min_m`` shorter. The same checks as any repair: it is as safe.
     """
-    from groundstation.pipeline.checks import path_reasons
-    from groundstation.replan.repair import _sample, repair_candidates
-    from planners.geometry import cylinder_clearance
+    from groundstation.replan.repair import clearance_floor, legs_clear, repair_candidates
 
     lim = static.vehicle
     lead, nxt = point_at_time(remaining, lim, lead_s)
@@ -250,16 +248,15 @@ def shorten(static: Scenario, knowledge: Knowledge, *, now_sim: float, vehicle_p
     best: tuple[float, FloatArray] | None = None
     for j in range(nxt + 1, len(remaining)):
         direct = np.vstack(head + [lead[None], remaining[j:]])
-        if _length(direct) > now_len - params.shorten_min_m or (best is not None and _length(direct) >= best[0]):
+        straight = _length(direct)  # no route through vertex j is shorter
+        if straight > now_len - params.shorten_min_m or (best is not None and straight >= best[0]):
             continue
         pts, tau = timed_samples(direct, lim, spacing_m=params.spacing_m, horizon_s=math.inf)
         c = first_conflict(pts, tau, now_sim, knowledge, params, escaping=True)
         cands: list[FloatArray] = []
         if c is None:
-            fresh = _sample(np.vstack([lead[None], remaining[j:j + 1]]), params.spacing_m)
-            if not path_reasons(sc, direct)[0] and not (
-                    sc.kind == "obstacles" and sc.obstacles
-                    and float(np.min(cylinder_clearance(sc, fresh))) < params.clearance_m):
+            floor = clearance_floor(sc, np.vstack([vehicle_pos, lead, remaining[j]]), params.clearance_m)
+            if legs_clear(sc, direct, np.vstack([lead, remaining[j]]), floor, params.spacing_m):
                 cands = [direct]
         elif c.what == "traffic":
             # the shortcut as a remaining route (vehicle, lead, then vertex j on), repaired
